@@ -80,6 +80,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--objects", type=int, default=15)
     b.add_argument("--seed", type=int, default=0, help="first scene seed")
-    b.add_argument("--n-seeds", type=int, default=3, help="scenes measured (median)")
+    b.add_argument("--n-seeds", type=int, default=5, help="scenes measured (median)")
     b.add_argument("--robot", default="auto", choices=["auto", "on", "off"])
     b.set_defaults(func=_bench)

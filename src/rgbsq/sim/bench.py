@@ -41,7 +41,7 @@ def measure_render(cell, n_frames: int = 15) -> tuple[float, float]:
 
 
 def run_sim_bench(
-    n_objects: int = 15, seeds: tuple[int, ...] = (0, 1, 2), robot: str = "auto"
+    n_objects: int = 15, seeds: tuple[int, ...] = (0, 1, 2, 3, 4), robot: str = "auto"
 ) -> dict[str, Any]:
     """All ``rgbsq bench sim`` numbers as one JSON-friendly dict.
 
@@ -70,6 +70,7 @@ def run_sim_bench(
         for k, col in zip(keys, arr[:, 1:].T, strict=True):
             out[k] = float(np.median(col))
             out[k + "_per_seed"] = [round(float(v)) for v in col]
+            out[k + "_min"] = float(np.min(col))
         H, W = cell.config.camera.height, cell.config.camera.width
         out["render_resolution"] = f"{W}x{H}"
         out["render_ms"], out["render_ms_cpu"] = measure_render(cell)
@@ -86,7 +87,13 @@ def run_sim_bench(
         "median over seeds, measured right after reset_scene with Bullet sleeping enabled "
         "(CellConfig.sleeping); *_awake: sleeping disabled, every object simulated each step"
     )
-    out["targets"] = {"physics_steps_per_s": ">= 2400", "render_ms": "<= 60"}
+    out["targets"] = {
+        "physics_steps_per_s": ">= 2400 (10x real time at 240 Hz)",
+        "physics_steps_per_s_awake_min": ">= 2400 (worst seed, every object simulated)",
+        "render_ms": "<= 60",
+    }
+    out["physics_hz"] = cell.config.physics_hz
+    out["solver_iterations"] = cell.config.solver_iterations
     out["load_average_1min"] = os.getloadavg()[0]
     out["cpu_count"] = os.cpu_count()
     return out

@@ -172,7 +172,8 @@ class CellConfig:
             "on" requires it, "off" builds the cell without an arm.
         T_world_base: robot base pose (4, 4) as nested lists; identity = base_link at origin.
         solver_iterations: PyBullet constraint-solver iterations per step (PyBullet default 50;
-            20 keeps a settled 15-object pile stable at about twice the speed).
+            10 keeps piles and friction grasps stable at about twice the speed of 20;
+            see src/rgbsq/sim/README.md, "Physics speed").
         sleeping: let resting objects deactivate (Bullet islands; they wake when something
             touches their island). A settled pile then costs little per step.
         sleep_threshold: PyBullet ``sleepThreshold`` for objects (velocity-like, [m/s]).
@@ -195,7 +196,7 @@ class CellConfig:
         (0.0, 0.0, 1.0, 0.0),
         (0.0, 0.0, 0.0, 1.0),
     )
-    solver_iterations: int = 20
+    solver_iterations: int = 10
     sleeping: bool = True
     sleep_threshold: float = 0.01
     settle_max_steps: int = 1200

@@ -63,6 +63,26 @@ def test_feedback_reports_desired_and_actual(session):
     assert seen and all(np.max(np.abs(d - a)) < 0.2 for d, a in seen)
 
 
+def test_free_running_motion_is_not_paid_back_after_a_gripper_command(session):
+    """real_time_factor 0: a move right after a (free-running) gripper command must not wait
+    for the wall clock to catch up with the sim time the gripper gained (a bug made every
+    such move slower than real time)."""
+    import time
+
+    home = session.arm_positions()
+    sim = wall = 0.0
+    for k in range(4):
+        time.sleep(0.05)  # idle, as while a controller plans the next move
+        goal = _goal_to(session, home + (0.3 if k % 2 == 0 else 0.0))
+        t0, s0 = time.monotonic(), session.sim_time
+        code, message = session.execute_trajectory(goal)
+        assert code == SUCCESSFUL, message
+        session.command_gripper(0.6 if k % 2 == 0 else 0.0)
+        sim += session.sim_time - s0
+        wall += time.monotonic() - t0
+    assert sim / wall > 2.0, f"{sim:.2f} s of motion took {wall:.2f} s of wall time"
+
+
 def test_gripper_closes_fully_on_nothing_and_opens(session):
     closed = session.command_gripper(0.8)
     assert closed.gap_m < 0.003 and not closed.stalled

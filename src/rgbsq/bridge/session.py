@@ -32,6 +32,7 @@ from rgbsq.sim.config import CellConfig
 from rgbsq.sim.depth_noise import get_noise_model
 
 CANCELED = 1  # not a control_msgs code: the goal was cancelled by the client
+_MAX_PACING_SLEEP_S = 0.02  # longest pacing sleep of the physics thread [s]
 
 
 @dataclass(frozen=True)
@@ -133,23 +134,31 @@ class SimSession:
         return self._sim_time
 
     def _physics_loop(self) -> None:
+        # Pacing: while idle the physics tracks the wall clock; while the arm or the gripper
+        # moves it runs ``real_time_factor`` × real time (0 = free-running). The pacing clock
+        # restarts whenever the mode changes, *before* the step, so sim time gained while
+        # free-running is never "paid back" by sleeping once the motion ends; a sleep is at
+        # most ``_MAX_PACING_SLEEP_S`` so a new goal is noticed promptly.
         wall_start, sim_start = time.monotonic(), self._sim_time
+        was_moving: bool | None = None
         while not self._stop.is_set():
             with self._lock:
                 moving = self._active is not None or self._gripper_busy
+                if moving != was_moving:
+                    wall_start, sim_start, was_moving = time.monotonic(), self._sim_time, moving
                 self._command_arm()
                 self.cell.step(1)
                 self._sim_time += self.dt
                 self._check_active()
             rtf = self.config.real_time_factor if moving else 1.0
+            ahead = 0.0
             if rtf > 0:
                 ahead = (self._sim_time - sim_start) / rtf - (time.monotonic() - wall_start)
-                if ahead > 0.002:
-                    time.sleep(ahead)
-                elif ahead < -0.25:  # fell behind (CPU busy): do not try to catch up
+                if ahead < -0.25:  # fell behind (CPU busy): do not try to catch up
                     wall_start, sim_start = time.monotonic(), self._sim_time
-            if moving != (self._active is not None or self._gripper_busy):
-                wall_start, sim_start = time.monotonic(), self._sim_time
+            # sleep(0) still yields: without it a free-running loop re-takes the lock before
+            # a waiting caller (cancel, joint states, camera) gets it
+            time.sleep(min(ahead, _MAX_PACING_SLEEP_S) if ahead > 0.002 else 0.0)
 
     def _command_arm(self) -> None:
         robot = self.cell.robot

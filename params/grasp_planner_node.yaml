@@ -16,6 +16,10 @@ grasp_planner_node:
     lift_m: 0.10
     # max angle between the approach direction and straight down [deg]
     max_tilt_deg: 60.0
+    # collision model: padding on the gripper boxes and voxel size of the observed clouds [m]
+    # (see rgbsq.grasping.config.GraspPlannerConfig for why 2 mm / 5 mm)
+    gripper_padding_m: 0.002
+    voxel_size_m: 0.005
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

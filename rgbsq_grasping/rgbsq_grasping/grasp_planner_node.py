@@ -28,7 +28,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from rgbsq.geometry import transform_points
-from rgbsq.grasping import GraspPlanner, GraspPlannerConfig
+from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 from rgbsq.grasping.scene_assembly import bin_geometry_from_config, scene_objects_from_fits
 from rgbsq.robot import ur5e
@@ -132,6 +132,24 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "gripper_padding_m",
+            0.002,
+            d(
+                description="added on every side of the gripper's collision boxes [m]",
+                floating_point_range=_range(0.0, 0.02),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "voxel_size_m",
+            0.005,
+            d(
+                description="voxel edge of the observed clouds in the planning scene [m]",
+                floating_point_range=_range(0.002, 0.05),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "max_alternatives",
             10,
             d(
@@ -171,6 +189,8 @@ class GraspPlannerNode(Node):
             standoff=p("standoff_m").value,
             lift=p("lift_m").value,
             max_tilt_deg=p("max_tilt_deg").value,
+            voxel_size=p("voxel_size_m").value,
+            gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value
         if kind not in PLANNERS:

@@ -45,7 +45,8 @@ class GripperGeometry:
     finger_length: fingertip to housing (palm face) along z.
     palm_size: housing box (x, y, z) behind the fingers, the coupling included.
     wrist_size: the UR wrist / flange box (x, y, z) behind the housing (0 disables it).
-    padding: added on every side of every box (MoveIt's link_padding; 2–5 mm advised).
+    padding: added on every side of every box (MoveIt's link_padding; 2–5 mm advised;
+        2 mm by default, see ``GraspPlannerConfig.voxel_size``).
     """
 
     stroke: float = STROKE_2F85_M
@@ -58,7 +59,7 @@ class GripperGeometry:
         _urdf.COUPLING_HEIGHT + _urdf.BODY_HEIGHT,
     )
     wrist_size: tuple[float, float, float] = (0.090, 0.090, 0.100)
-    padding: float = 0.004
+    padding: float = 0.002
 
     def __post_init__(self) -> None:
         _check_range(self, "stroke", 0.01, 0.3)
@@ -126,7 +127,11 @@ class GraspPlannerConfig:
       lift: retreat height along world +z after closing.
       lift_samples: poses checked along the lift (tilted grasps; a vertical lift is inside
         the approach sweep when lift ≤ standoff).
-      voxel_size: cell of the observed-cloud voxel sets in the planning scene.
+      voxel_size: cell of the observed-cloud voxel sets in the planning scene. With 10 mm
+        cells and 4 mm gripper padding a finger "touched" a neighbour up to ~1 cm away; in
+        the simulated cell (``rgbsq eval pick-physics``, true SQs, 8 scenes) that left 40 %
+        of the objects with no grasp (clearance 0.61–0.67); 5 mm cells and 2 mm padding gave
+        clearance 0.80 at GSR 1.0 (67/67 picks).
       sq_mesh_resolution: SQ mesh resolution for the convex hulls.
     Reachability:
       branch_tol_rad: max joint change between pre-grasp, grasp and lift on one IK branch.
@@ -162,7 +167,7 @@ class GraspPlannerConfig:
     standoff: float = 0.10
     lift: float = 0.10
     lift_samples: int = 3
-    voxel_size: float = 0.01
+    voxel_size: float = 0.005
     sq_mesh_resolution: int = 24
     branch_tol_rad: float = 1.0
     top_down_tol: float = 0.02

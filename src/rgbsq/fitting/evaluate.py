@@ -73,14 +73,18 @@ def evaluate_method(
     errs: list[tuple[float, float, float]] = []
     t_fit = 0.0
     groups = _groups(data)
+    views = groups
     if max_pairs is not None:  # evenly spread pairs (isolated and clutter), views kept together
         keep = subset_index(len(data), max_pairs)
-        groups = [np.intersect1d(g, keep) for g in groups]
-        groups = [g for g in groups if len(g)]
-    for g in groups:
+        groups = [np.intersect1d(g, keep) for g in views]
+    for g, view in zip(groups, views, strict=True):
+        if not len(g):
+            continue
         inst = [(int(i), data.points[i].astype(float) + noise[i], None) for i in g]
+        # the view's pairs left out of a subset still occlude the fitted ones
+        ctx = [data.points[i].astype(float) + noise[i] for i in np.setdiff1d(view, g)]
         t0 = time.perf_counter()
-        fits = fitter.fit_instances(inst)
+        fits = fitter.fit_instances(inst, context=ctx)
         t_fit += time.perf_counter() - t0
         for f in fits:
             i = f.instance_id

@@ -24,6 +24,7 @@ screened on a subsample and the best is polished on all points.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,14 +44,56 @@ SHAPE_SEEDS = ((1.0, 1.0), (0.3, 0.3), (0.3, 1.0))
 F_SCALE = 0.02  # soft_l1 knee, in units of the cloud extent
 COVERAGE_WEIGHT = 0.5
 PRIOR_WEIGHT = 0.02
+FACING_GAIN = 20.0  # partial coverage weight sigmoid(FACING_GAIN * (n.v - FACING_OFFSET))
+FACING_OFFSET = 0.2
+COVERAGE_SLACK = 1.5  # partial coverage distances below this many cloud spacings are free
+EUCLIDEAN_CORRECTION = True  # partial surface term: radial distance x cos(ray, normal)
+SLACK_GRAZING = 0.0
+OCCLUDER_RADIUS = 2.5  # an occluder point hides rays within this many of its spacings
 
-_ETA, _OMEGA = (
-    g.ravel()
-    for g in np.meshgrid(
-        np.linspace(-np.pi / 2, np.pi / 2, 17)[1:-1],
-        np.linspace(-np.pi, np.pi, 28, endpoint=False),
+
+def euclidean_residual(
+    points_local: np.ndarray, scales: np.ndarray, shapes: np.ndarray
+) -> np.ndarray:
+    """First-order Euclidean distance (N,) [m] of points in the SQ frame, signed like the radial.
+
+    The radial (Gross–Boult) distance times cos(angle between the ray from the centre and the
+    surface normal): for F^(ε1/2), homogeneous of degree 1, this is Taubin's value / gradient
+    norm. The plain radial distance inflates errors of points on flat faces far from the axis
+    (their ray meets the surface at a grazing angle) and so biases noisy partial fits towards
+    fat SQs. Uses Euler's identity ∇F·p = (2/ε1) F, all in log space (same broadcasting as
+    :mod:`rgbsq.sq.implicit`).
+    """
+    p = np.asarray(points_local, dtype=float)
+    a = np.asarray(scales, dtype=float)
+    e = np.asarray(shapes, dtype=float)
+    e1, e2 = e[..., 0], e[..., 1]
+    lax = np.log(np.maximum(np.abs(p), 1e-12))
+    lx = (2.0 / e2) * (lax[..., 0] - np.log(a[..., 0]))
+    ly = (2.0 / e2) * (lax[..., 1] - np.log(a[..., 1]))
+    lz = (2.0 / e1) * (lax[..., 2] - np.log(a[..., 2]))
+    lxy = np.logaddexp(lx, ly)
+    lf = np.logaddexp((e2 / e1) * lxy, lz)
+    r = np.linalg.norm(p, axis=-1)
+    d_r = r * -np.expm1(-0.5 * e1 * lf)
+    common = (e2 / e1 - 1.0) * lxy
+    lg = np.stack([common + lx - lax[..., 0], common + ly - lax[..., 1], lz - lax[..., 2]], -1)
+    m = lg.max(axis=-1)
+    log_gnorm = m + 0.5 * np.log(np.sum(np.exp(2.0 * (lg - m[..., None])), axis=-1))
+    cos = np.exp(lf - log_gnorm - np.log(np.maximum(r, 1e-12)))
+    return d_r * np.minimum(cos, 1.0)
+
+
+def _angle_grid(n_eta: int, n_omega: int) -> tuple[np.ndarray, np.ndarray]:
+    """(η, ω) (K,) of the coverage samples: ``n_eta - 2`` latitudes (no poles) × ``n_omega``."""
+    eta, omega = np.meshgrid(
+        np.linspace(-np.pi / 2, np.pi / 2, n_eta)[1:-1],
+        np.linspace(-np.pi, np.pi, n_omega, endpoint=False),
     )
-)
+    return eta.ravel(), omega.ravel()
+
+
+_ETA, _OMEGA = _angle_grid(17, 28)
 
 
 @dataclass(frozen=True)
@@ -87,31 +130,77 @@ class _Problem:
         self.coverage_w = coverage_w
         self.n = len(pts)
         self.scale_bounds = (0.0, np.inf)
+        self.occ: _Occluders | None = None
+        self.eta, self.omega = _ETA, _OMEGA
+        self.spacing = (
+            float(np.median(self.tree.query(pts, k=2)[0][:, 1])) if len(pts) > 1 else 0.0
+        )
 
     @staticmethod
     def unpack(x: np.ndarray, R0: np.ndarray):
-        """x (B, 11) -> scales (B, 3), shapes (B, 2), R (B, 3, 3), t (B, 3)."""
+        """x (B, 11), R0 (3, 3) or (B, 3, 3) -> scales (B, 3), shapes (B, 2), R (B, 3, 3), t."""
         R = R0 @ Rotation.from_rotvec(x[:, 5:8]).as_matrix()
         return np.exp(x[:, 0:3]), x[:, 3:5], R, x[:, 8:11]
 
-    def residuals_batch(self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray) -> np.ndarray:
-        """x (B, 11) -> residuals (B, M)."""
+    def residuals_batch(
+        self,
+        x: np.ndarray,
+        R0: np.ndarray,
+        x_prior: np.ndarray,
+        base: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """x (B, 11) -> residuals (B, M).
+
+        base (B,) int: row ``i`` reuses the coverage neighbours (nearest cloud point of each
+        grid sample) and the occlusion mask found for row ``base[i]`` (rows with
+        ``base[i] == i`` search afresh). For finite-difference rows this is exact almost
+        everywhere (the nearest point does not change under a 1e-6 step) and skips the
+        KD-tree searches that dominate the cost.
+        """
         scales, shapes, R, t = self.unpack(x, R0)
         sc, sh = scales[:, None, :], shapes[:, None, :]
         local = np.matmul(self.pts[None, :, :] - t[:, None, :], R)
-        r_obs = radial_distance(local, sc, sh)
-        grid_local = parametric_points_local(sc, sh, _ETA, _OMEGA)  # (B, K, 3)
+        if EUCLIDEAN_CORRECTION and self.partial:
+            r_obs = euclidean_residual(local, sc, sh)
+        else:
+            r_obs = radial_distance(local, sc, sh)
+        grid_local = parametric_points_local(sc, sh, self.eta, self.omega)  # (B, K, 3)
         grid = np.matmul(grid_local, R.transpose(0, 2, 1)) + t[:, None, :]
-        d_cov = self.tree.query(grid.reshape(-1, 3), k=1)[0].reshape(grid.shape[:2])
+        B, K = grid.shape[:2]
+        fresh = np.arange(B) if base is None else np.flatnonzero(base == np.arange(B))
+        d_f, j_f = self.tree.query(grid[fresh].reshape(-1, 3), k=1)
+        occluded = None
+        if self.partial and self.view is not None and self.occ is not None:
+            occluded = np.zeros((B, K), dtype=bool)
+            occluded[fresh] = self.occ.hidden(grid[fresh])
+        if base is None:
+            d_cov = d_f.reshape(B, K)
+        else:
+            nn = np.empty((B, K), dtype=np.int64)
+            nn[fresh] = j_f.reshape(len(fresh), K)
+            nn = nn[base]
+            d_cov = np.linalg.norm(grid - self.pts[nn], axis=-1)
+            if occluded is not None:
+                occluded = occluded[base]
         if self.partial and self.view is not None:
             normals = np.matmul(gradient_direction(grid_local, sc, sh), R.transpose(0, 2, 1))
             to_cam = self.view - grid
             to_cam /= np.linalg.norm(to_cam, axis=-1, keepdims=True)
-            w = 1.0 / (1.0 + np.exp(-8.0 * np.einsum("bki,bki->bk", normals, to_cam)))
+            facing = np.einsum("bki,bki->bk", normals, to_cam)
+            w = 1.0 / (1.0 + np.exp(-FACING_GAIN * (facing - FACING_OFFSET)))
+            if occluded is not None:
+                w = w * ~occluded
+            if COVERAGE_SLACK > 0:
+                # a camera samples a face seen at a grazing angle sparsely (density ~ n.v):
+                # the free distance grows like 1 / sqrt(n.v) there
+                slack = COVERAGE_SLACK * self.spacing
+                if SLACK_GRAZING:
+                    slack = slack / np.sqrt(np.clip(facing, 0.05, 1.0))
+                d_cov = np.maximum(d_cov - slack, 0.0)
         else:
             w = 1.0
-        r_cov = self.coverage_w * np.sqrt(self.n / grid.shape[1]) * w * d_cov
-        r_prior = self.prior_w * np.sqrt(self.n) * (x[:, :5] - x_prior[:5])
+        r_cov = self.coverage_w * np.sqrt(self.n / K) * w * d_cov
+        r_prior = self.prior_w * np.sqrt(self.n) * (x[:, :5] - x_prior[..., :5])
         return np.concatenate([r_obs, r_cov, r_prior], axis=1)
 
     def residuals(self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray) -> np.ndarray:
@@ -122,7 +211,7 @@ class _Problem:
         _, hi = self.bounds()
         step = np.where(x + h > hi, -h, h)  # stay inside the bounds
         xs = np.vstack([x, x + np.diag(step)])
-        r = self.residuals_batch(xs, R0, x_prior)
+        r = self.residuals_batch(xs, R0, x_prior, base=np.zeros(len(xs), dtype=np.int64))
         return ((r[1:] - r[0]) / step[:, None]).T
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -133,6 +222,51 @@ class _Problem:
             [np.log(self.scale_bounds[1])] * 3, [SHAPE_BOUNDS[1]] * 2, [np.pi] * 3, [3.0] * 3
         ]
         return lo, hi
+
+    def robust_cost(self, r: np.ndarray) -> np.ndarray:
+        """soft_l1 cost (B,) of residuals (B, M), as scipy's ``least_squares`` reports it."""
+        z = (r / F_SCALE) ** 2
+        return F_SCALE**2 * np.sum(np.sqrt(1.0 + z) - 1.0, axis=-1)
+
+    def solve_batch(
+        self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray, n_iter: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Levenberg–Marquardt (IRLS for soft_l1) on H starts at once, fully vectorised.
+
+        x, x_prior (H, 11); R0 (H, 3, 3). Returns the improved x (H, 11) and their costs (H,).
+        Each iteration is one batched residual call for the H × 11 forward differences and one
+        for the H trial steps, so many starts cost about as much as one scipy solve.
+        """
+        lo, hi = self.bounds()
+        x = np.clip(x, lo + 1e-9, hi - 1e-9)
+        H, P = x.shape
+        cost = np.full(H, np.inf)
+        lam = np.full(H, 1e-2)
+        R_rep, p_rep = np.repeat(R0, P + 1, axis=0), np.repeat(x_prior, P + 1, axis=0)
+        base = np.repeat(np.arange(H) * (P + 1), P + 1)
+        eye = np.vstack([np.zeros((1, P)), np.eye(P)])  # row 0: the point itself
+        for it in range(n_iter):
+            h = 1e-6 * np.maximum(1.0, np.abs(x))
+            step = np.where(x + h > hi, -h, h)
+            xs = (x[:, None, :] + step[:, None, :] * eye).reshape(-1, P)
+            rj = self.residuals_batch(xs, R_rep, p_rep, base=base).reshape(H, P + 1, -1)
+            r = rj[:, 0]
+            if it == 0:
+                cost = self.robust_cost(r)
+            J = (rj[:, 1:] - r[:, None, :]) / step[:, :, None]  # (H, P, M) = Jᵀ
+            w = 1.0 / np.sqrt(1.0 + (r / F_SCALE) ** 2)  # IRLS weights of soft_l1
+            A = np.einsum("hpm,hm,hqm->hpq", J, w, J)
+            g = np.einsum("hpm,hm->hp", J, w * r)
+            damp = lam[:, None] * np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-9)
+            A = A + damp[:, :, None] * np.eye(P)
+            delta = -np.linalg.solve(A, g[:, :, None])[:, :, 0]
+            x_new = np.clip(x + delta, lo + 1e-9, hi - 1e-9)
+            r_new = self.residuals_batch(x_new, R0, x_prior)
+            c_new = self.robust_cost(r_new)
+            ok = c_new < cost
+            x[ok], cost[ok] = x_new[ok], c_new[ok]
+            lam = np.where(ok, lam * 0.3, lam * 10.0)
+        return x, cost
 
     def solve(self, x0: np.ndarray, R0: np.ndarray, x_prior: np.ndarray, max_nfev: int):
         lo, hi = self.bounds()
@@ -150,6 +284,52 @@ class _Problem:
             ftol=1e-6,
             xtol=1e-6,
         )
+
+
+class _Occluders:
+    """Points of *other* objects seen by the same camera, to tell occluded SQ samples apart.
+
+    A camera-facing SQ sample is hidden when an occluder point lies on (nearly) the same camera
+    ray and in front of it: nothing can be observed there, so the coverage term must not pull
+    the SQ away from it (in clutter it otherwise shrinks every partly covered object towards its
+    visible part). Rays are compared by their direction's projection on the plane z = 1 of a
+    frame at the viewpoint; two rays match within ``radius`` (angular, from the occluders'
+    own sampling density).
+    """
+
+    def __init__(self, occluders: np.ndarray, view: np.ndarray, target: np.ndarray, margin: float):
+        z = target - view
+        z = z / np.linalg.norm(z)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = np.cross(helper, z)
+        x /= np.linalg.norm(x)
+        self.R = np.stack([x, np.cross(z, x), z], axis=1)  # columns: ray frame axes
+        self.view = view
+        uv, depth = self._project(occluders)
+        keep = depth > 1e-9
+        self.uv, self.depth = uv[keep], depth[keep]
+        self.tree = cKDTree(self.uv)
+        # each occluder point covers a disc of its own sampling spacing (objects far apart in
+        # size / point count differ a lot in ray density)
+        nn = self.tree.query(self.uv, k=2)[0][:, 1] if len(self.uv) > 1 else np.ones(1)
+        self.radius = OCCLUDER_RADIUS * np.minimum(nn, 4.0 * np.median(nn)) + 1e-9
+        self.max_radius = float(self.radius.max())
+        self.margin = margin
+
+    def _project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = (pts - self.view) @ self.R
+        depth = c[..., 2]
+        return c[..., :2] / np.maximum(depth, 1e-9)[..., None], depth
+
+    def hidden(self, pts: np.ndarray) -> np.ndarray:
+        """Boolean mask (...,) of points (..., 3) behind an occluder point on their ray."""
+        uv, depth = self._project(pts)
+        d, j = self.tree.query(uv.reshape(-1, 2), k=1, distance_upper_bound=self.max_radius)
+        found = j < len(self.depth)
+        found[found] = d[found] < self.radius[j[found]]
+        d_occ = np.full(found.shape, np.inf)
+        d_occ[found] = self.depth[j[found]]
+        return (d_occ < depth.reshape(-1) - self.margin).reshape(depth.shape)
 
 
 def _proper(axes: np.ndarray) -> np.ndarray:
@@ -202,6 +382,31 @@ def _candidates(pts: np.ndarray, view: np.ndarray | None, partial: bool):
         )
 
 
+def partial_starts(
+    points: npt.ArrayLike,
+    viewpoint: npt.ArrayLike | None = None,
+    shapes: npt.ArrayLike | None = None,
+    all_depths: bool = False,
+) -> list[Superquadric]:
+    """The from-scratch fitter's view-aligned PCA starts for a partial cloud (N, 3) [m].
+
+    One frame with the SQ z along the viewing ray and one with it along the main lateral axis,
+    at the first hidden-depth guess (both guesses with ``all_depths``); exponents ``shapes``
+    (2,) (default the first shape seed). Same frame as the cloud; ``viewpoint`` None = origin.
+    """
+    p = np.asarray(points, dtype=float)
+    centre = p.mean(axis=0)
+    s = max(float(np.ptp(p, axis=0).max()), 1e-3)
+    vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
+    out = []
+    for k, (sc, sh, R, t) in enumerate(_candidates((p - centre) / s, (vp - centre) / s, True)):
+        if k % len(SHAPE_SEEDS) or (k >= 2 * len(SHAPE_SEEDS) and not all_depths):
+            continue
+        sc = np.clip(sc * s, *SCALE_BOUNDS_M)
+        out.append(Superquadric(sc, sh if shapes is None else shapes, R, t * s + centre))
+    return out
+
+
 def fit_superquadric(points: npt.ArrayLike, **kwargs) -> FitResult:
     """Fit one SQ to a cloud (N, 3) [m]; the result is in the cloud's frame.
 
@@ -235,6 +440,11 @@ def _fit(
     n_polish: int = 3,
     coverage_weight: float = COVERAGE_WEIGHT,
     seed: int = 0,
+    occluders: npt.ArrayLike | None = None,
+    occlusion_margin: float = 0.003,
+    inits: Sequence[Superquadric] | None = None,
+    screen_iterations: int = 4,
+    polish_iterations: int = 0,
 ) -> FitResult:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 10 or not np.all(np.isfinite(p)):
@@ -251,7 +461,29 @@ def _fit(
     q_fit = q if len(q) <= fit_points else q[rng.choice(len(q), size=fit_points, replace=False)]
     full = _Problem(q_fit, view, partial, prior_weight, coverage_weight)
     full.scale_bounds = (SCALE_BOUNDS_M[0] / s, SCALE_BOUNDS_M[1] / s)
+    occ = None
+    if partial and occluders is not None:
+        o = np.asarray(occluders, dtype=float).reshape(-1, 3)
+        o = o[np.all(np.isfinite(o), axis=1)]
+        if len(o) >= 3:
+            occ = _Occluders((o - centre) / s, view, np.zeros(3), occlusion_margin / s)
+    full.occ = occ
     nfev = 0
+    if inits is not None:  # several hypotheses: batched LM screening, polish the best
+        return _fit_hypotheses(
+            p,
+            q,
+            full,
+            list(inits),
+            centre,
+            s,
+            rng,
+            screen_points,
+            screen_iterations,
+            n_polish,
+            max_nfev,
+            polish_iterations,
+        )
     if init is not None:
         starts = [(init.scales / s, init.shapes, init.rotation, (init.translation - centre) / s)]
     else:
@@ -264,6 +496,7 @@ def _fit(
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
         screen = _Problem(sub, view, partial, prior_weight, coverage_weight)
         screen.scale_bounds = full.scale_bounds
+        screen.occ = occ
         scored = []
         for x0, R in xs:
             r = screen.solve(x0, R, x0, max_nfev=8)
@@ -282,5 +515,67 @@ def _fit(
     res, R0 = best
     scales, shapes, R, t = (v[0] for v in full.unpack(res.x[None, :], R0))
     sq = Superquadric(scales * s, np.clip(shapes, *SHAPE_BOUNDS), R, t * s + centre)
+    rms = float(np.sqrt(np.mean(sq.radial_distance(p) ** 2)))
+    return FitResult(sq, rms, len(p), int(nfev))
+
+
+def _fit_hypotheses(
+    p: np.ndarray,
+    q: np.ndarray,
+    full: _Problem,
+    inits: list[Superquadric],
+    centre: np.ndarray,
+    s: float,
+    rng: np.random.Generator,
+    screen_points: int,
+    screen_iterations: int,
+    n_polish: int,
+    max_nfev: int,
+    polish_iterations: int,
+) -> FitResult:
+    """Screen SQ hypotheses (parent frame) together on a subsample, polish the best on ``full``.
+
+    Each hypothesis' prior is its own start (log-scales and exponents)."""
+    if not inits:
+        raise InvalidInputError("inits must hold at least one Superquadric")
+    lo_s, hi_s = full.scale_bounds[0] * 1.01, full.scale_bounds[1] * 0.99
+    x0 = np.stack(
+        [
+            np.r_[
+                np.log(np.clip(h.scales / s, lo_s, hi_s)),
+                h.shapes,
+                np.zeros(3),
+                (h.translation - centre) / s,
+            ]
+            for h in inits
+        ]
+    )
+    R0 = np.stack([h.rotation for h in inits])
+    nfev = 0
+    if len(inits) > 1 and screen_iterations > 0:
+        sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
+        screen = _Problem(sub, full.view, full.partial, full.prior_w, full.coverage_w)
+        screen.scale_bounds, screen.occ = full.scale_bounds, full.occ
+        screen.eta, screen.omega = _angle_grid(11, 16)
+        xs, cost = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
+        nfev += screen_iterations * (len(inits) * 12)
+        order = np.argsort(cost)[: max(n_polish, 1)]
+    else:
+        xs, order = x0, np.arange(min(len(inits), max(n_polish, 1)))
+    if polish_iterations:  # batched LM on the survivors, all points, full grid
+        xp, cp = full.solve_batch(xs[order].copy(), R0[order], x0[order], polish_iterations)
+        nfev += polish_iterations * len(order) * 12
+        k = int(np.argmin(cp))
+        res_x, R = xp[k], R0[order[k]]
+    else:
+        best = None
+        for k in order:
+            r = full.solve(xs[k], R0[k], x0[k], max_nfev=max_nfev)
+            nfev += r.nfev
+            if best is None or r.cost < best[0].cost:
+                best = (r, R0[k])
+        res_x, R = best[0].x, best[1]
+    scales, shapes, Rf, t = (v[0] for v in full.unpack(res_x[None, :], R))
+    sq = Superquadric(scales * s, np.clip(shapes, *SHAPE_BOUNDS), Rf, t * s + centre)
     rms = float(np.sqrt(np.mean(sq.radial_distance(p) ** 2)))
     return FitResult(sq, rms, len(p), int(nfev))

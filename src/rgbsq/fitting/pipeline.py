@@ -64,8 +64,22 @@ class FitterConfig:
     icp_max_turn_deg: float = 30.0  # ... or turns beyond this angle
     refine_nfev: int = 30
     refine_points: int = 300
-    refine_prior_weight: float = 0.01
+    refine_prior_weight: float = 0.002
     optim_nfev: int = 40
+    # refinement starts: the network SQ and its ambiguity hypotheses (fitting.hypotheses),
+    # screened together (batched LM on screen_points points), the best n_polish refined
+    hypotheses: bool = True
+    screen_points: int = 128
+    screen_iterations: int = 4
+    n_polish: int = 3
+    polish_iterations: int = 8  # > 0: batched LM polish of the survivors; 0: scipy each
+    pca_all_depths: bool = False
+    pca_starts: bool = True  # add the optimisation fitter's 2 view-aligned PCA starts
+    # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
+    use_occluders: bool = True
+    # preprocess: keep only the largest DBSCAN cluster (drops pieces of an object split by an
+    # occluder: off by default; statistical outlier removal always runs)
+    keep_largest_cluster: bool = False
     threads: int = 2
     seed: int = 0
 
@@ -132,6 +146,22 @@ class SceneFitter:
         from rgbsq.fitting import preprocess as pre
 
         cfg = self.config
+        if not cfg.keep_largest_cluster and cfg.method != "no_pre":
+            import open3d as o3d
+
+            p = pre.validate_cloud(points, cfg.min_points, cfg.max_extent, allow_non_finite=True)
+            if cfg.remove_support_plane:
+                p = pre.remove_support_plane(p, up)
+            pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+            _, keep = pc.remove_statistical_outlier(
+                nb_neighbors=min(20, len(p) - 1), std_ratio=2.0
+            )
+            p = p[np.asarray(keep, dtype=int)]
+            if len(p) < cfg.min_points:
+                raise pre.BadCloudError(
+                    "too_few_points", f"{len(p)} points left after outlier removal"
+                )
+            return pre.farthest_point_sample(p, self.n_points)
         if cfg.method == "no_pre":
             p = pre.validate_cloud(points, cfg.min_points, cfg.max_extent, allow_non_finite=True)
             rng = np.random.default_rng(cfg.seed)
@@ -163,14 +193,20 @@ class SceneFitter:
             for i in range(len(clouds))
         ]
 
-    def _post(self, sq: Superquadric, cloud: np.ndarray, timings: dict[str, float]):
+    def _post(
+        self,
+        sq: Superquadric,
+        cloud: np.ndarray,
+        timings: dict[str, float],
+        occluders: np.ndarray | None = None,
+    ):
         """ICP, then the partial-aware 11-parameter refinement started from the ICP result.
 
         The refinement is :func:`optim_fitter.fit_superquadric` with ``init`` (what
         :func:`refine.refine_superquadric` runs) called directly to cap the points used.
         """
         from rgbsq.fitting import refine
-        from rgbsq.fitting.optim_fitter import fit_superquadric
+        from rgbsq.fitting.optim_fitter import fit_superquadric, partial_starts
 
         cfg = self.config
         size = float(np.ptp(cloud, axis=0).max())
@@ -194,14 +230,33 @@ class SceneFitter:
         except Exception:  # ICP failing on a degenerate view keeps the network SQ
             pass
         t1 = time.perf_counter()
+        from rgbsq.fitting.hypotheses import network_hypotheses
+
         sq = fit_superquadric(
             cloud,
             partial=True,
             init=sq,
+            inits=(
+                network_hypotheses(
+                    sq,
+                    extra=(
+                        partial_starts(cloud, shapes=sq.shapes, all_depths=cfg.pca_all_depths)
+                        if cfg.pca_starts
+                        else ()
+                    ),
+                )
+                if cfg.hypotheses
+                else None
+            ),
             viewpoint=np.zeros(3),
             prior_weight=cfg.refine_prior_weight,
             max_nfev=cfg.refine_nfev,
             fit_points=cfg.refine_points,
+            screen_points=cfg.screen_points,
+            screen_iterations=cfg.screen_iterations,
+            n_polish=cfg.n_polish,
+            polish_iterations=cfg.polish_iterations,
+            occluders=occluders,
             seed=cfg.seed,
         ).superquadric
         timings["icp"] = 1e3 * (t1 - t0)
@@ -209,9 +264,15 @@ class SceneFitter:
         return sq
 
     def fit_instances(
-        self, instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]]
+        self,
+        instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]],
+        context: Sequence[npt.ArrayLike] = (),
     ) -> list[InstanceFit]:
-        """Fit every ``(instance_id, points (N, 3) [m], viewpoint (3,) or None)``; input order."""
+        """Fit every ``(instance_id, points (N, 3) [m], viewpoint (3,) or None)``; input order.
+
+        context: clouds (M, 3) [m] of further objects seen by the same camera (input frame) that
+        are not fitted; like the other instances they only mark occluded SQ samples.
+        """
         from rgbsq.fitting.preprocess import BadCloudError
 
         cfg = self.config
@@ -238,6 +299,9 @@ class SceneFitter:
                 continue
             timings["preprocess"] = 1e3 * (time.perf_counter() - t0)
             ready.append((pos, int(iid), cloud, T_fv, n_raw, timings))
+        # every instance's cloud in the input frame (occluders of the others)
+        scene_pts = [r[2] @ r[3][:3, :3].T + r[3][:3, 3] for r in ready]
+        extra = [np.asarray(c, dtype=float).reshape(-1, 3) for c in context]
         sqs: list[Superquadric] = []
         if ready and self._net is not None:
             t0 = time.perf_counter()
@@ -253,19 +317,27 @@ class SceneFitter:
             for r in ready:
                 r[5]["network"] = per
         for k, (pos, iid, cloud, T_fv, n_raw, timings) in enumerate(ready):
+            occ = None
+            if cfg.use_occluders and len(ready) + len(extra) > 1:
+                others = np.concatenate([c for j, c in enumerate(scene_pts) if j != k] + extra)
+                occ = (others - T_fv[:3, 3]) @ T_fv[:3, :3]
             try:
                 if cfg.method == "optim_only":
                     from rgbsq.fitting.optim_fitter import fit_superquadric
 
                     t0 = time.perf_counter()
                     sq = fit_superquadric(
-                        cloud, partial=True, viewpoint=np.zeros(3), max_nfev=cfg.optim_nfev
+                        cloud,
+                        partial=True,
+                        viewpoint=np.zeros(3),
+                        max_nfev=cfg.optim_nfev,
+                        occluders=occ,
                     ).superquadric
                     timings["optim"] = 1e3 * (time.perf_counter() - t0)
                 else:
                     sq = sqs[k]
                     if cfg.method != "no_post":
-                        sq = self._post(sq, cloud, timings)
+                        sq = self._post(sq, cloud, timings, occ)
                 d = np.abs(sq.radial_distance(cloud))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
                 results[pos] = InstanceFit(

@@ -108,16 +108,18 @@ def refine_superquadric(
     cloud: npt.ArrayLike,
     *,
     viewpoint: npt.ArrayLike | None = (0.0, 0.0, 0.0),
-    prior_weight: float = 0.05,
+    prior_weight: float = 0.002,
     coverage_weight: float = 1.0,
     max_nfev: int = 30,
 ) -> FitResult:
     """Re-optimise all 11 parameters of ``sq`` against a partial ``cloud`` (N, 3) [m].
 
     viewpoint None treats the cloud as complete. ``prior_weight`` holds log-scales and exponents
-    near the start (the only constraint on the unseen side). ``coverage_weight`` (camera-facing
-    SQ samples must be near observed points) is higher than the from-scratch fitter's default:
-    starting from a network guess it is what pulls a too-thick SQ back onto the visible surface.
+    near the start (the only constraint on the unseen side); it is weak (0.002) because a
+    stronger one keeps a wrong start's thickness where the visible side faces say otherwise.
+    ``coverage_weight`` (camera-facing SQ samples must be near observed points) is higher than
+    the from-scratch fitter's default: starting from a network guess it is what pulls a
+    too-thick SQ back onto the visible surface.
     """
     c = _check_cloud(cloud)
     return fit_superquadric(

@@ -1,0 +1,137 @@
+"""Partial-aware refinement: no drift from the true SQ, occlusion, hypotheses, batched solver."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rgbsq.fitting import dataset_synth as ds
+from rgbsq.fitting.hypotheses import network_hypotheses
+from rgbsq.fitting.optim_fitter import _Problem, euclidean_residual, fit_superquadric
+from rgbsq.fitting.preprocess import farthest_point_sample
+from rgbsq.metrics import sq_errors
+from rgbsq.sq import Superquadric
+from rgbsq.sq.implicit import gradient_direction, radial_distance
+
+# (scales [m], shapes): box, cylinder, ellipsoid, thin plate, general SQ
+OBJECTS = [
+    ((0.05, 0.03, 0.02), (0.2, 0.25)),
+    ((0.025, 0.025, 0.06), (0.2, 1.0)),
+    ((0.06, 0.035, 0.025), (1.0, 1.0)),
+    ((0.07, 0.012, 0.05), (0.25, 0.3)),
+    ((0.04, 0.03, 0.05), (1.4, 0.6)),
+]
+
+
+def _render(objects: list[ds.SceneObject], seed: int = 0):
+    """Ray-cast camera-frame clouds (pixel sampled, like a depth camera) and true SQs."""
+    T_wc = ds.view_poses(np.random.default_rng(seed), 2)[1]  # slightly perturbed view
+    clouds = ds.render_partial_clouds(objects, T_wc, 50)
+    T_cw = np.linalg.inv(T_wc)
+    gts = {
+        k: Superquadric.from_transform(o.scales, o.shapes, T_cw @ o.T_world_sq)
+        for k, o in enumerate(objects)
+    }
+    return clouds, gts
+
+
+def _object(scales, shapes, seed: int, xy=(0.0, 0.0), lift: float = 0.0) -> ds.SceneObject:
+    cat = [ds.CatalogueObject(0, np.array(scales), np.array(shapes))]
+    obj = ds.random_scene(np.random.default_rng(seed), cat, np.array([0]), 1)[0]
+    T = obj.T_world_sq.copy()
+    T[:3, 3] += np.r_[xy, lift]
+    return ds.SceneObject(0, obj.scales, obj.shapes, T)
+
+
+def _refine_from(gt: Superquadric, cloud: np.ndarray, **kw) -> Superquadric:
+    pts = farthest_point_sample(cloud, 256)  # what the pipeline refines on
+    return fit_superquadric(
+        pts, partial=True, init=gt, viewpoint=np.zeros(3), prior_weight=0.002, fit_points=300, **kw
+    ).superquadric
+
+
+@pytest.mark.parametrize("k", range(len(OBJECTS)))
+def test_refinement_started_at_the_true_sq_stays_there(k) -> None:
+    # noise-free single-object views: the objective's minimum must be the true SQ (the old
+    # radial-distance / back-facing coverage objective drifted by millimetres here)
+    scales, shapes = OBJECTS[k]
+    for seed in (1, 2):
+        clouds, gts = _render([_object(scales, shapes, seed)], seed)
+        e = sq_errors(_refine_from(gts[0], clouds[0]), gts[0])
+        assert e.mte_mm < 1.0 and e.mre_deg < 1.0, (k, seed, e)
+
+
+def test_occluders_keep_a_partly_hidden_sq_in_place() -> None:
+    # a flat box lying over one end of a long box hides part of its camera-facing surface
+    low = _object((0.08, 0.025, 0.02), (0.2, 0.2), seed=5)
+    top = _object((0.05, 0.05, 0.01), (0.2, 0.2), seed=6)
+    top.T_world_sq[:3, :3] = np.eye(3)
+    top.T_world_sq[:3, 3] = np.r_[low.T_world_sq[:2, 3] + [0.04, 0.0], 0.12]
+    clouds, gts = _render([low, top], seed=3)
+    assert 0 in clouds and 1 in clouds
+    alone = ds.render_partial_clouds([low], ds.view_poses(np.random.default_rng(3), 2)[1])[0]
+    assert len(clouds[0]) < 0.5 * len(alone)  # the top box really covers much of it
+    with_occ = sq_errors(_refine_from(gts[0], clouds[0], occluders=clouds[1]), gts[0])
+    without = sq_errors(_refine_from(gts[0], clouds[0]), gts[0])
+    assert with_occ.mte_mm < 1.0 and with_occ.mre_deg < 1.0, with_occ
+    assert without.mte_mm > 3.0 and without.mcd_mm2 > 3.0 * with_occ.mcd_mm2, (without, with_occ)
+
+
+def test_euclidean_residual_is_radial_times_cosine_and_exact_on_spheres() -> None:
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(500, 3)) * 0.05
+    a, e = np.array([0.05, 0.02, 0.03]), np.array([0.4, 1.3])
+    n = gradient_direction(p, a, e)
+    cos = np.einsum("ij,ij->i", n, p) / np.linalg.norm(p, axis=1)
+    assert np.allclose(euclidean_residual(p, a, e), radial_distance(p, a, e) * cos, atol=1e-12)
+    r = np.linalg.norm(p, axis=1)
+    assert np.allclose(euclidean_residual(p, np.full(3, 0.04), np.ones(2)), r - 0.04, atol=1e-9)
+    # a point 1 mm off a box face far from the axis: radial distance overstates, this does not
+    box = (np.array([0.08, 0.01, 0.05]), np.array([0.1, 0.1]))
+    q = np.array([[0.06, 0.011, 0.0]])
+    assert abs(euclidean_residual(q, *box)[0] - 0.001) < 2e-4 < radial_distance(q, *box)[0] - 0.001
+
+
+def test_hypotheses_are_the_axis_assignments_and_a_quarter_turn() -> None:
+    gt = Superquadric((0.05, 0.03, 0.02), (0.3, 0.6), np.eye(3), (0.0, 0.0, 0.6))
+    extra = Superquadric((0.01, 0.01, 0.01), (1.0, 1.0), np.eye(3), (0.0, 0.0, 0.5))
+    hyps = network_hypotheses(gt, extra=[extra])
+    assert len(hyps) == 8 and hyps[0].allclose(gt) and hyps[-1] is extra
+    rots = np.stack([h.rotation for h in hyps[:7]])
+    assert np.allclose(np.linalg.det(rots), 1.0)
+    # the 6 axis assignments put the long axis (a1) along each camera axis twice
+    long_axis = np.abs(rots[:6, :, 0]).argmax(axis=1)
+    assert sorted(long_axis.tolist()) == [0, 0, 1, 1, 2, 2]
+    assert np.allclose(np.abs(rots[6] @ np.eye(3)[:, 0]), [0, 1, 0])  # 90° about the view z
+
+
+def test_hypotheses_recover_a_start_with_swapped_axes() -> None:
+    scales, shapes = (0.07, 0.04, 0.012), (0.2, 0.3)
+    clouds, gts = _render([_object(scales, shapes, seed=4)], seed=4)
+    gt, cloud = gts[0], farthest_point_sample(clouds[0], 256)
+    # a2 and a3 on each other's axes: a local minimum away from the truth for one start
+    wrong = gt.replace(rotation=gt.rotation[:, [0, 2, 1]] * np.array([1.0, 1.0, -1.0]))
+    kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002)
+    single = sq_errors(fit_superquadric(cloud, init=wrong, **kw).superquadric, gt)
+    multi = fit_superquadric(
+        cloud, init=wrong, inits=network_hypotheses(wrong), n_polish=3, polish_iterations=8, **kw
+    )
+    e = sq_errors(multi.superquadric, gt)
+    assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
+    assert single.mre_deg > 10.0 and single.mte_mm > 5.0  # that start alone stays wrong
+
+
+def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
+    rng = np.random.default_rng(1)
+    gt = Superquadric((0.3, 0.2, 0.15), (0.5, 0.8), np.eye(3), (0.0, 0.0, 1.0))
+    pts = gt.sample_surface(400, rng=rng)
+    prob = _Problem(pts, None, False, 0.0)
+    prob.scale_bounds = (0.01, 2.0)
+    x0 = np.tile(np.r_[np.log([0.25, 0.25, 0.25]), 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (3, 1))
+    x0[1, 8:] += 0.03
+    x0[2, 5:8] = 0.2
+    R0 = np.repeat(np.eye(3)[None], 3, axis=0)
+    c0 = prob.robust_cost(prob.residuals_batch(x0, R0, x0))
+    x, c = prob.solve_batch(x0.copy(), R0, x0, 10)
+    assert np.all(c < 0.2 * c0)
+    assert np.allclose(c, prob.robust_cost(prob.residuals_batch(x, R0, x0)))

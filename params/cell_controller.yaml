@@ -39,6 +39,8 @@ cell_controller:
     max_rounds: 60
     # stop after this many rounds in a row that placed nothing
     max_consecutive_failures: 6
+    # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never)
+    max_pushes_in_a_row: 2
     # --- pick geometry ---------------------------------------------------------------------------
     # pre-grasp distance along -approach [m]
     standoff: 0.10

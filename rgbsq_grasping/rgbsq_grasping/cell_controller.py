@@ -123,6 +123,12 @@ _INT_PARAMS = {
         (-1, 2**31 - 1),
     ),
     "reset_object_count": (10, "objects of that reset", (0, 40)),
+    "max_pushes_in_a_row": (
+        2,
+        "when no grasp is left, push an object off a wall / neighbour up to this often in a row "
+        "(0 = never)",
+        (0, 10),
+    ),
 }
 _STR_PARAMS = {
     "cell_config": ("", "YAML of rgbsq.sim.config.CellConfig ('' = defaults): base pose, bins"),
@@ -441,6 +447,7 @@ class CellController(Node):
             objects_at_start = counts[0]
         blocked: set[int] = set()
         last_scene_ids: list[int] = []
+        self._pushes_in_a_row = 0
         while True:
             reason = state.stop_reason()
             if reason:
@@ -461,7 +468,7 @@ class CellController(Node):
             self._emit(record)
             state.record(record.outcome)
             last_scene_ids = [int(s["instance_id"]) for s in record.scene] or last_scene_ids
-            if record.outcome == "success":
+            if record.outcome in ("success", "pushed"):
                 blocked.clear()
             elif record.outcome in ("skipped", "failed") and record.instance:
                 blocked.add(record.instance)
@@ -576,9 +583,15 @@ class CellController(Node):
         if not ok:
             if "no object" in message.lower():
                 return None
+            if scene and self._pushes_in_a_row < self.p("max_pushes_in_a_row"):
+                pushed = self._push(round_id, scene, timings, extra, counts)
+                if pushed is not None:
+                    self._pushes_in_a_row += 1
+                    return pushed
             return PickRecord(
                 round_id, int(target), {}, timings, "no_grasp", message, tuple(scene), extra
             )
+        self._pushes_in_a_row = 0
         q, _ = self._current()
         plan, skipped, chosen = None, [], None
         for T, width, instance in cands:
@@ -618,8 +631,50 @@ class CellController(Node):
             round_id, int(instance), grasp, timings, outcome, reason, tuple(scene), extra
         )
 
-    def _execute(self, plan, extra: dict, counts) -> tuple[str, str, float]:
-        """Run the steps; (outcome, reason, robot seconds of motion)."""
+    def _push(self, round_id: int, scene: list[dict], timings: dict, extra: dict, counts):
+        """No grasp left: plan a push on the fitted SQs (:mod:`rgbsq.grasping.push`) and run
+        the first reachable one; its PickRecord ("pushed"), or None when none can be done."""
+        from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
+        from rgbsq.cell.push_motion import plan_push_motion
+        from rgbsq.grasping import SceneObject
+        from rgbsq.grasping.push import push_candidates, push_summary
+        from rgbsq.sq import Superquadric
+
+        camera = np.asarray(self.cell.camera.position, dtype=float)
+        objects = []
+        for d in scene:
+            try:
+                sq = Superquadric.from_dict(d)
+            except Exception:  # a malformed fit cannot be pushed; the others still can
+                continue
+            objects.append(SceneObject(int(d["instance_id"]), sq, visible_cloud(sq, camera)))
+        t0 = time.perf_counter()
+        candidates = push_candidates(objects, source_bin_geometry(self.cell))
+        q, _ = self._current()
+        for push in candidates:
+            try:
+                plan = plan_push_motion(push, q, self.cell, self.pick_config)
+            except UnreachableGraspError:
+                continue
+            timings["planning"] = timings.get("planning", 0.0) + time.perf_counter() - t0
+            extra["push"] = push_summary(push)
+            outcome, reason, motion = self._execute(plan, extra, counts, push=True)
+            timings["motion"] = motion
+            return PickRecord(
+                round_id,
+                int(push.instance_id),
+                {},
+                timings,
+                outcome,  # "pushed", or "error" when a server went missing
+                reason or f"pushed off {', '.join(push.walls)}",
+                tuple(scene),
+                extra,
+            )
+        return None
+
+    def _execute(self, plan, extra: dict, counts, push: bool = False) -> tuple[str, str, float]:
+        """Run the steps; (outcome, reason, robot seconds of motion). A push (``push``) only
+        reports a failed step in ``reason``; its outcome is always "pushed"."""
         motion = 0.0
         held = True
         for step in plan.steps:
@@ -643,7 +698,7 @@ class CellController(Node):
                 motion += traj.duration
                 if not ok:
                     self._gripper_safe(0.0)
-                    return "failed", f"{step.name}: {why}", motion
+                    return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
                 if step.name == "lift":
                     _, knuckle = self._current(newer_than=time.monotonic())
                     held_now, gap = held_after_close(knuckle, self.p("min_held_gap"))
@@ -661,7 +716,7 @@ class CellController(Node):
                 except Unavailable as error:
                     return "error", f"{step.name}: {error}", motion
                 if not ok:
-                    return "failed", f"{step.name}: {why}", motion
+                    return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
                 if step.name == "close":
                     held, gap = held_after_close(knuckle, self.p("min_held_gap"))
                     extra["gap_after_close_m"] = gap
@@ -678,6 +733,8 @@ class CellController(Node):
                             f"nothing held after closing (gap {gap * 1e3:.1f} mm)",
                             motion,
                         )
+        if push:
+            return "pushed", "", motion
         after = self._counts()
         extra["counts_after"] = after
         if counts is None or after is None:

@@ -15,7 +15,7 @@ import numpy as np
 from rgbsq.errors import InvalidInputError
 
 #: outcomes of one pick record
-OUTCOMES = ("success", "failed", "skipped", "no_grasp", "error")
+OUTCOMES = ("success", "failed", "skipped", "no_grasp", "error", "pushed")
 #: the four time buckets of a pick [s]; motion is robot seconds (trajectory durations)
 TIME_KEYS = ("perception", "fitting", "planning", "motion")
 
@@ -57,7 +57,8 @@ def _jsonable(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class PickRecord:
-    """One pick attempt (or a skipped / failed planning round).
+    """One pick attempt (or a skipped / failed planning round, or a push when no grasp was left:
+    outcome "pushed", not a pick attempt; ``extra["push"]`` describes it).
 
     attempt: 1-based counter of planning rounds in the run; instance: target instance id (0 =
     unknown); grasp: {"position": [x, y, z] m, "quaternion_xyzw", "width" m, "approach"} in the

@@ -17,6 +17,7 @@ def _run(args) -> int:
         max_objects=args.max_objects,
         planner=args.planner,
         max_attempts=args.max_attempts,
+        max_pushes_in_a_row=args.max_pushes,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -26,7 +27,7 @@ def _run(args) -> int:
         for s in out["scenes"]:
             print(
                 f"seed {s['seed']}: {s['successes']}/{s['attempts']} picks, "
-                f"{s['placed']}/{s['n_objects']} placed"
+                f"{s['placed']}/{s['n_objects']} placed, {len(s['pushes'])} pushes"
             )
         print(f"GSR {out['gsr']}, clearance {out['clearance']}")
     return 0
@@ -45,6 +46,10 @@ def register(sub) -> None:
     p.add_argument("--max-objects", type=int, default=15)
     p.add_argument("--planner", choices=("sq", "obb", "centroid"), default="sq")
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
+    p.add_argument(
+        "--max-pushes", type=int, default=2,
+        help="wall pushes in a row when no grasp is left (0 = never push)",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no per-pick lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)

@@ -33,7 +33,9 @@ class PickPhysicsOptions:
     drawn like ``rgbsq eval pick``); planner: sq | obb | centroid; max_attempts: picks per scene;
     max_consecutive_failures: stop a scene after this many failed rounds in a row;
     observed_clouds: give the planner the clouds the camera sees (ideal depth, true
-    segmentation) besides the true SQs, so it sees what one SQ per object leaves out."""
+    segmentation) besides the true SQs, so it sees what one SQ per object leaves out;
+    max_pushes_in_a_row: when no grasp is left, up to this many wall pushes
+    (:mod:`rgbsq.grasping.push`) in a row before the scene stops (0 = never push)."""
 
     scenes: int = 8
     seed: int = 0
@@ -44,6 +46,7 @@ class PickPhysicsOptions:
     max_attempts: int = 25
     max_consecutive_failures: int = 4
     observed_clouds: bool = True
+    max_pushes_in_a_row: int = 2
 
     def __post_init__(self) -> None:
         if self.scenes < 1 or not 1 <= self.min_objects <= self.max_objects <= 40:
@@ -53,6 +56,10 @@ class PickPhysicsOptions:
             )
         if self.max_attempts < 1 or self.max_consecutive_failures < 1:
             raise ConfigError("max_attempts and max_consecutive_failures must be >= 1")
+        if not 0 <= self.max_pushes_in_a_row <= 10:
+            raise ConfigError(
+                f"max_pushes_in_a_row must be in [0, 10], got {self.max_pushes_in_a_row}"
+            )
 
 
 @dataclass(frozen=True)
@@ -87,6 +94,7 @@ class SceneResult:
     wall_s: float = 0.0
     left: tuple[str, ...] = ()
     rejections: dict[str, int] = field(default_factory=dict)
+    pushes: tuple[dict, ...] = ()
 
     @property
     def gsr(self) -> float | None:
@@ -192,6 +200,32 @@ def _recover(session, cfg: PickConfig) -> None:
             session._hold_q = np.array(cfg.home)
 
 
+def _push_once(session, gt, clouds, q, cfg: PickConfig) -> dict | None:
+    """Plan and run the first reachable wall push on the true SQs; its summary, or None."""
+    from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
+    from rgbsq.cell.push_motion import plan_push_motion
+    from rgbsq.grasping import SceneObject
+    from rgbsq.grasping.push import push_candidates, push_summary
+
+    cell = session.config.cell
+    camera = np.asarray(cell.camera.position, dtype=float)
+    clouds = clouds or {}
+    objects = [
+        SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
+        for i, sq in gt.items()
+    ]
+    for push in push_candidates(objects, source_bin_geometry(cell)):
+        try:
+            plan = plan_push_motion(push, q, cell, cfg)
+        except UnreachableGraspError:
+            continue
+        outcome, step, reason, _ = execute_plan(session, plan, cfg)
+        if outcome != "success":
+            _recover(session, cfg)
+        return {**push_summary(push), "outcome": outcome, "step": step, "reason": reason}
+    return None
+
+
 def run_scene(
     session,
     seed: int,
@@ -208,6 +242,8 @@ def run_scene(
     session.reset_scene(seed, opts.objects, n_objects)
     start_source, start_target = _counts(session)
     picks: list[PickAttempt] = []
+    pushes: list[dict] = []
+    pushes_in_a_row = 0
     failures, stop, rejections = 0, "max_attempts", {}
     while len(picks) < opts.max_attempts:
         states = session.object_states()
@@ -233,9 +269,18 @@ def run_scene(
             except UnreachableGraspError:
                 continue
         if plan is None:
+            if pushes_in_a_row < opts.max_pushes_in_a_row:
+                push = _push_once(session, gt, clouds, q, cfg)
+                if push is not None:
+                    pushes.append(push)
+                    pushes_in_a_row += 1
+                    if log is not None:
+                        log(f"  seed {seed} push: {names.get(push['instance'])} {push}")
+                    continue
             stop = "no grasp" if not result.ranked else "all grasps unreachable"
             rejections = {k: v for k, v in result.rejections.items() if v}
             break
+        pushes_in_a_row = 0
         before = _counts(session)[1]
         outcome, step, reason, gap = execute_plan(session, plan, cfg)
         contacts = (
@@ -280,6 +325,7 @@ def run_scene(
         time.perf_counter() - t0,
         left,
         rejections,
+        tuple(pushes),
     )
 
 

@@ -82,6 +82,7 @@ def scene_figures(
         "picks": int(picks),
         "attempts": int(attempts),
         "rounds": len(records),
+        "pushes": sum(r.outcome == "pushed" for r in records),
         "placed": placed,
         "gsr": picks / attempts if attempts else None,
         "clearance": placed / dropped if dropped else None,
@@ -106,6 +107,7 @@ def overall(scenes: Sequence[Mapping[str, Any]], records: Sequence[PickRecord]) 
     return {
         "gsr": picks / attempts if attempts else None,
         "clearance": placed / objects if objects else None,
+        "pushes": sum(int(s.get("pushes", 0)) for s in scenes),
         "mre_deg": mean_of("mre_deg"),
         "mte_mm": mean_of("mte_mm"),
         "mcd_mm2": mean_of("mcd_mm2"),

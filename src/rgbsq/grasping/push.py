@@ -1,0 +1,314 @@
+"""Pushes that free an object lying against a bin wall or a neighbour, when no grasp is left.
+
+A parallel gripper cannot take an object pressed against a wall when the only lines across it
+run through the wall: a finger needs ~19 mm beside the object (the 2F-85's finger plus padding).
+Real cells then nudge the object. :func:`push_candidates` plans that nudge from the SQ scene:
+the closed fingers come down (leaning away from the wall if the palm needs it) onto the
+object's top, on its wall side, press a few
+millimetres into it and drag it horizontally away from the wall(s) it touches (a lying cylinder
+rolls, a box slides on the friction of the pads), then retreat straight up. Every pose is
+checked in the same planning scene as a grasp (the closed gripper may touch only the target with
+its fingers; palm and wrist touch nothing; bin walls and other objects stay clear along the
+vertical approach, the drag and the lift), so a push never runs the palm into a wall.
+
+Nothing here attaches the object to the gripper: it moves only by contact and friction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from rgbsq.errors import ConfigError
+from rgbsq.grasping.config import GraspPlannerConfig
+from rgbsq.grasping.planner import build_scene
+from rgbsq.grasping.types import BinGeometry, SceneObject
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """Tunables of the wall push (lengths [m]).
+
+    wall_gap: objects whose surface comes nearer than this to a wall or another object are
+        push targets.
+    distance: length of the drag away from the wall(s).
+    press_depth: how far the fingertips go below the object's top surface at the contact.
+    contact_fractions: contact points tried, from the object's centre towards the wall, as
+        fractions of its horizontal extent on that side (the first collision-free one is kept).
+    tilts_deg: approach tilts tried, the gripper body leaning away from the wall / neighbour
+        (so that the palm clears a wall top next to a low object).
+    path_samples: poses checked along the drag (both ends included).
+    floor_clearance: the fingertips stay this far above the bin floor.
+    n_surface_samples: SQ surface samples used for the extents and the top height.
+    """
+
+    wall_gap: float = 0.022
+    distance: float = 0.07
+    press_depth: float = 0.006
+    contact_fractions: tuple[float, ...] = (0.5, 0.3, 0.0)
+    tilts_deg: tuple[float, ...] = (0.0, 20.0, 35.0)
+    path_samples: int = 5
+    floor_clearance: float = 0.003
+    n_surface_samples: int = 600
+
+    def __post_init__(self) -> None:
+        checks = {
+            "wall_gap": (0.0, 0.2),
+            "distance": (0.005, 0.3),
+            "press_depth": (0.0, 0.03),
+            "floor_clearance": (0.0, 0.05),
+        }
+        for name, (lo, hi) in checks.items():
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not lo <= value <= hi:
+                raise ConfigError(f"PushConfig.{name} must be in [{lo}, {hi}], got {value!r}")
+        fr = tuple(self.contact_fractions)
+        if not fr or not all(isinstance(f, int | float) and 0.0 <= f <= 1.0 for f in fr):
+            raise ConfigError(f"PushConfig.contact_fractions must lie in [0, 1], got {fr}")
+        tilts = tuple(self.tilts_deg)
+        if not tilts or not all(isinstance(t, int | float) and 0.0 <= t <= 60.0 for t in tilts):
+            raise ConfigError(f"PushConfig.tilts_deg must lie in [0, 60] deg, got {tilts}")
+        if not isinstance(self.path_samples, int) or not 2 <= self.path_samples <= 50:
+            raise ConfigError(
+                f"PushConfig.path_samples must be an int in [2, 50], got {self.path_samples!r}"
+            )
+        if not isinstance(self.n_surface_samples, int) or self.n_surface_samples < 50:
+            raise ConfigError("PushConfig.n_surface_samples must be an int >= 50")
+
+
+@dataclass(frozen=True, eq=False)
+class PushCandidate:
+    """One collision-checked push (world frame).
+
+    T_world_start: (4, 4) TCP with the closed fingertips ``press_depth`` below the top surface
+        (z = approach, down, possibly leaning); T_world_end: (4, 4) the same after the drag.
+    direction: (3,) unit horizontal drag direction; distance [m]; wall_gap: the target's
+    smallest gap to a wall or neighbour before the push [m]; walls: names of the walls
+    (``bin/wall_x+`` …) and neighbours (``obj/<id>``) it is near.
+    """
+
+    instance_id: int
+    T_world_start: np.ndarray
+    T_world_end: np.ndarray
+    direction: np.ndarray
+    distance: float
+    wall_gap: float
+    walls: tuple[str, ...]
+
+
+def wall_gaps(points_world: np.ndarray, bin_geometry: BinGeometry) -> dict[str, float]:
+    """Gap [m] between the points (N, 3) and each inner wall face (negative = through it)."""
+    T = bin_geometry.T_world_bin
+    local = (points_world - T[:3, 3]) @ T[:3, :3]
+    hx, hy = 0.5 * float(bin_geometry.inner_size[0]), 0.5 * float(bin_geometry.inner_size[1])
+    return {
+        "bin/wall_x+": hx - float(local[:, 0].max()),
+        "bin/wall_x-": hx + float(local[:, 0].min()),
+        "bin/wall_y+": hy - float(local[:, 1].max()),
+        "bin/wall_y-": hy + float(local[:, 1].min()),
+    }
+
+
+_INWARD_LOCAL = {
+    "bin/wall_x+": np.array([-1.0, 0.0, 0.0]),
+    "bin/wall_x-": np.array([1.0, 0.0, 0.0]),
+    "bin/wall_y+": np.array([0.0, -1.0, 0.0]),
+    "bin/wall_y-": np.array([0.0, 1.0, 0.0]),
+}
+
+
+def _pose(tip: np.ndarray, x_axis: np.ndarray, lean: np.ndarray, tilt: float, ahead: float):
+    """TCP pose (4, 4) whose fingertips are at ``tip`` (3,), approach down and leaning by
+    ``tilt`` [rad] so that the gripper body sits towards the horizontal unit ``lean``."""
+    z = -math.cos(tilt) * np.array([0.0, 0.0, 1.0]) - math.sin(tilt) * lean
+    x = x_axis - (x_axis @ z) * z
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    T[:3, 3] = tip - ahead * z
+    return T
+
+
+def _directions(
+    pts: np.ndarray,
+    gaps: dict[str, float],
+    others: list[tuple[str, np.ndarray]],
+    R_bin: np.ndarray,
+    cfg: PushConfig,
+) -> tuple[list[np.ndarray], float, tuple[str, ...]]:
+    """(unit horizontal push directions to try, smallest gap [m], what is near) of an object
+    with surface samples ``pts`` (N, 3).
+
+    Each near wall and each near neighbour (its samples above the object's lowest point: what
+    it rests on does not count) pushes the object away from it; the directions are their sum,
+    each of them alone, and the sum turned by ±30°, in that order (empty when nothing is near).
+    """
+    away_dirs, names, smallest = [], [], np.inf
+    for w, gap in gaps.items():
+        if gap < cfg.wall_gap:
+            away_dirs.append(R_bin @ _INWARD_LOCAL[w])
+            names.append(w)
+            smallest = min(smallest, gap)
+    floor_of_object = float(pts[:, 2].min()) + 0.005
+    for name, other_pts in others:
+        lateral = other_pts[other_pts[:, 2] > floor_of_object]
+        if not len(lateral):
+            continue
+        dist, idx = cKDTree(lateral).query(pts, k=1)
+        k = int(np.argmin(dist))
+        if dist[k] >= cfg.wall_gap:
+            continue
+        away = pts[k] - lateral[idx[k]]
+        away[2] = 0.0
+        if np.linalg.norm(away) < 1e-6:
+            continue
+        away_dirs.append(away / np.linalg.norm(away))
+        names.append(name)
+        smallest = min(smallest, float(dist[k]))
+    out = []
+    total = np.sum(away_dirs, axis=0) if away_dirs else np.zeros(3)
+    total[2] = 0.0
+    if np.linalg.norm(total) > 1e-6:
+        total = total / np.linalg.norm(total)
+        out.append(total)
+    out += [np.array([v[0], v[1], 0.0]) / np.linalg.norm(v[:2]) for v in away_dirs]
+    if len(out) and np.linalg.norm(total) > 0.5:
+        for turn in (math.radians(30.0), -math.radians(30.0)):
+            c, s_ = math.cos(turn), math.sin(turn)
+            out.append(np.array([c * total[0] - s_ * total[1], s_ * total[0] + c * total[1], 0.0]))
+    return out, float(smallest), tuple(names)
+
+
+def _free_to_move(
+    pts: np.ndarray, shift: np.ndarray, bin_geometry: BinGeometry, others_tree, margin: float
+) -> bool:
+    """True when the object's samples ``pts`` moved by ``shift`` (3,) stay ``margin`` [m] inside
+    the bin walls and away from every other object's samples."""
+    moved = pts + shift
+    if min(wall_gaps(moved, bin_geometry).values()) < margin:
+        return False
+    return others_tree is None or float(others_tree.query(moved, k=1)[0].min()) >= margin
+
+
+def _push_along(
+    obj: SceneObject,
+    pts: np.ndarray,
+    d: np.ndarray,
+    gap: float,
+    near: tuple[str, ...],
+    bin_geometry: BinGeometry,
+    tree,
+    scene,
+    cfg: PushConfig,
+    g,
+    floor_z: float,
+) -> PushCandidate | None:
+    """The first collision-free push of ``obj`` along ``d`` over the contact fractions."""
+    distance = next(
+        (
+            dist
+            for dist in (cfg.distance, 0.5 * cfg.distance, 0.3 * cfg.distance)
+            if _free_to_move(pts, dist * d, bin_geometry, tree, 0.003)
+        ),
+        None,
+    )
+    if distance is None:
+        return None
+    centre = np.asarray(obj.sq.translation, dtype=float)
+    extent_back = float(np.max((pts[:, :2] - centre[:2]) @ -d[:2]))
+    side = np.array([-d[1], d[0], 0.0])
+    prefix = f"obj/{obj.instance_id}/"
+    for frac in cfg.contact_fractions:
+        xy = centre[:2] - frac * extent_back * d[:2]
+        close = np.linalg.norm(pts[:, :2] - xy, axis=1) < 0.008
+        if not np.any(close):
+            continue
+        top = float(pts[close, 2].max())
+        tip = np.array([xy[0], xy[1], max(top - cfg.press_depth, floor_z + cfg.floor_clearance)])
+        tips = [tip + s * distance * d for s in np.linspace(0.0, 1.0, cfg.path_samples)]
+        for tilt_deg in cfg.tilts_deg:
+            for x_axis in (side, d) if tilt_deg == 0.0 else (side,):
+                tilt = math.radians(tilt_deg)
+                poses = np.stack([_pose(t, x_axis, d, tilt, g.tip_ahead) for t in tips])
+                first = scene.check_batch(
+                    poses[:1], np.zeros(1), touch=prefix, attached=prefix, first_contact=True
+                )
+                if first[0].in_collision:
+                    continue
+                rest = scene.check_batch(
+                    poses[1:],
+                    np.zeros(len(poses) - 1),
+                    sweep=False,
+                    touch=prefix,
+                    attached=prefix,
+                    first_contact=True,
+                )
+                if not any(r.in_collision for r in rest):
+                    return PushCandidate(
+                        obj.instance_id, poses[0], poses[-1], d, distance, gap, near
+                    )
+    return None
+
+
+def push_candidates(
+    objects: Sequence[SceneObject],
+    bin_geometry: BinGeometry,
+    planner_config: GraspPlannerConfig | None = None,
+    config: PushConfig | None = None,
+    targets: Sequence[int] | None = None,
+) -> list[PushCandidate]:
+    """Collision-free pushes, at most one per object that lies within ``wall_gap`` of a wall or
+    a neighbour, most cramped first.
+
+    Directions are tried in the order of :func:`_directions` (away from the near walls and
+    neighbours); the object, moved by the drag, must stay inside the bin and clear of the
+    other objects (else 1/2 and then 3/10 of ``distance`` are tried). objects: the scene (SQs
+    and clouds in the world frame, as for the grasp planner); targets: instance ids allowed as
+    targets (default: all).
+    Reachability is not checked here: the caller's motion planner tries them in order.
+    """
+    pcfg = planner_config or GraspPlannerConfig()
+    cfg = config or PushConfig()
+    g = pcfg.gripper
+    objects = list(objects)
+    scene = build_scene(objects, bin_geometry, pcfg)
+    R_bin = bin_geometry.T_world_bin[:3, :3]
+    floor_z = float(bin_geometry.T_world_bin[2, 3])
+    allowed = None if targets is None else {int(t) for t in targets}
+    rng = np.random.default_rng(0)
+    samples = {o.instance_id: o.sq.sample_surface(cfg.n_surface_samples, rng=rng) for o in objects}
+    found: list[PushCandidate] = []
+    for obj in objects:
+        if allowed is not None and obj.instance_id not in allowed:
+            continue
+        pts = samples[obj.instance_id]
+        others = [(f"obj/{i}", p) for i, p in samples.items() if i != obj.instance_id]
+        dirs, gap, near = _directions(pts, wall_gaps(pts, bin_geometry), others, R_bin, cfg)
+        floor_of_object = float(pts[:, 2].min()) + 0.005
+        lateral = [p[p[:, 2] > floor_of_object] for _, p in others]
+        lateral = [p for p in lateral if len(p)]
+        tree = cKDTree(np.concatenate(lateral)) if lateral else None
+        for d in dirs:
+            push = _push_along(obj, pts, d, gap, near, bin_geometry, tree, scene, cfg, g, floor_z)
+            if push is not None:
+                found.append(push)
+                break
+    found.sort(key=lambda c: c.wall_gap)
+    return found
+
+
+def push_summary(push: PushCandidate) -> dict:
+    """JSON-friendly description of a push (for pick logs)."""
+    return {
+        "instance": int(push.instance_id),
+        "start": push.T_world_start[:3, 3].tolist(),
+        "direction": push.direction.tolist(),
+        "distance": push.distance,
+        "wall_gap_mm": round(1e3 * push.wall_gap, 1),
+        "walls": list(push.walls),
+        "angle_deg": round(math.degrees(math.atan2(push.direction[1], push.direction[0])), 1),
+    }

@@ -1,0 +1,128 @@
+"""Wall / neighbour pushes: geometry of the planned push, and a real push in the PyBullet cell."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rgbsq.grasping import BinGeometry, SceneObject
+from rgbsq.grasping.push import PushConfig, push_candidates, wall_gaps
+from rgbsq.sq import Superquadric
+
+BIN = BinGeometry(np.eye(4), inner_size=(0.40, 0.30, 0.15))
+
+
+def _lying_can(x: float, y: float, radius: float = 0.033, half_len: float = 0.06):
+    """A cylinder SQ lying with its axis along world x, resting on the bin floor (z = 0)."""
+    R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # SQ z -> world x
+    return Superquadric(
+        scales=np.array([radius, radius, half_len]),
+        shapes=np.array([0.1, 1.0]),
+        rotation=R,
+        translation=np.array([x, y, radius]),
+    )
+
+
+def _objects(*sqs: Superquadric) -> list[SceneObject]:
+    out = []
+    for i, sq in enumerate(sqs, start=1):
+        pts = sq.sample_surface(300, rng=np.random.default_rng(i))
+        out.append(SceneObject(i, sq, pts[pts[:, 2] > sq.translation[2]]))
+    return out
+
+
+def test_can_against_a_wall_is_pushed_straight_away_from_it():
+    sq = _lying_can(0.0, 0.15 - 0.033 - 0.001)  # 1 mm from the y+ wall
+    cfg = PushConfig()
+    pushes = push_candidates(_objects(sq), BIN, config=cfg)
+    assert len(pushes) == 1
+    push = pushes[0]
+    assert push.walls == ("bin/wall_y+",)
+    assert push.wall_gap == pytest.approx(0.001, abs=0.002)
+    np.testing.assert_allclose(push.direction, [0.0, -1.0, 0.0], atol=1e-9)
+    # closed fingers coming down (leaning away from the wall at most 35 deg), their tips on
+    # the wall side of the top, pressing press_depth into it
+    from rgbsq.grasping import GraspPlannerConfig
+
+    T = push.T_world_start
+    z = T[:3, 2]
+    assert z[2] < -np.cos(np.radians(35.0)) - 1e-9 and z[1] >= -1e-9  # tips lean to the wall
+    tip = T[:3, 3] + GraspPlannerConfig().gripper.tip_ahead * z
+    assert tip[1] > sq.translation[1]
+    top_z = 2 * 0.033
+    assert top_z - cfg.press_depth - 0.004 < tip[2] < top_z
+    # the drag is horizontal, push.distance long, and moves the can away from the wall
+    delta = push.T_world_end[:3, 3] - T[:3, 3]
+    np.testing.assert_allclose(delta, push.distance * push.direction, atol=1e-9)
+    moved = sq.sample_surface(500) + delta
+    assert wall_gaps(moved, BIN)["bin/wall_y+"] > 0.05
+
+
+def test_free_object_in_the_middle_gets_no_push():
+    assert push_candidates(_objects(_lying_can(0.0, 0.0)), BIN) == []
+
+
+def test_two_touching_cans_are_pushed_apart():
+    a, b = _lying_can(0.0, 0.0331), _lying_can(0.0, -0.0331)
+    pushes = {p.instance_id: p for p in push_candidates(_objects(a, b), BIN)}
+    assert set(pushes) == {1, 2}
+    assert pushes[1].direction[1] > 0.9 and pushes[2].direction[1] < -0.9
+    assert pushes[1].walls == ("obj/2",) and pushes[2].walls == ("obj/1",)
+
+
+def test_can_wedged_between_opposite_walls_gets_no_push():
+    narrow = BinGeometry(np.eye(4), inner_size=(0.40, 0.067, 0.15))
+    assert push_candidates(_objects(_lying_can(0.0, 0.0)), narrow) == []
+
+
+def test_push_config_rejects_out_of_range_values():
+    from rgbsq.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="distance"):
+        PushConfig(distance=0.0)
+    with pytest.raises(ConfigError, match="contact_fractions"):
+        PushConfig(contact_fractions=(1.5,))
+    with pytest.raises(ConfigError, match="tilts_deg"):
+        PushConfig(tilts_deg=(90.0,))
+
+
+@pytest.mark.slow
+def test_push_moves_a_can_off_the_wall_in_the_cell_by_contact_only():
+    pytest.importorskip("pybullet")
+    from rgbsq.bridge import SimSession, SimSessionConfig
+    from rgbsq.cell import PickConfig
+    from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
+    from rgbsq.cell.push_motion import plan_push_motion
+    from rgbsq.evaluation.inprocess import execute_plan
+    from rgbsq.sim.builtin_objects import builtin_specs
+
+    spec = next(s for s in builtin_specs() if s.name == "builtin/can_tall")
+    with SimSession(SimSessionConfig()) as session:
+        session.reset_scene(0, "builtin", 1)
+        cell_cfg = session.config.cell
+        bin_geometry = source_bin_geometry(cell_cfg)
+        T_bin = bin_geometry.T_world_bin
+        with session._lock:
+            for inst in list(session.cell.instances()):
+                session.cell.remove_object(inst.id)
+            T = np.eye(4)
+            T[:3, :3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
+            T[:3, 3] = T_bin[:3, 3] + [0.0, 0.15 - 0.034, 0.034]
+            can = session.cell.add_object(spec, T)
+            session.cell.step(240)
+            sq = session.cell.gt_superquadrics_world()[can]
+        gap_before = wall_gaps(sq.sample_surface(500), bin_geometry)["bin/wall_y+"]
+        assert gap_before < 0.01
+        camera = np.asarray(cell_cfg.camera.position, dtype=float)
+        pushes = push_candidates([SceneObject(can, sq, visible_cloud(sq, camera))], bin_geometry)
+        assert pushes, "no push planned for a can lying against the wall"
+        plan = plan_push_motion(pushes[0], session.arm_positions(), cell_cfg, PickConfig())
+        outcome, step, reason, _ = execute_plan(session, plan, PickConfig())
+        assert outcome == "success", (step, reason)
+        with session._lock:
+            session.cell.step(120)
+            sq_after = session.cell.gt_superquadrics_world()[can]
+            constraints = session.cell.p.getNumConstraints(physicsClientId=session.cell.client)
+        assert constraints == 1  # only the finger coupling: nothing glued the can to the gripper
+    gap_after = wall_gaps(sq_after.sample_surface(500), bin_geometry)["bin/wall_y+"]
+    assert gap_after > gap_before + 0.02, (gap_before, gap_after)

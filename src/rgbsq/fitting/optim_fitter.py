@@ -445,6 +445,8 @@ def _fit(
     inits: Sequence[Superquadric] | None = None,
     screen_iterations: int = 4,
     polish_iterations: int = 0,
+    grid: tuple[int, int] = (17, 28),
+    screen_grid: tuple[int, int] = (11, 16),
 ) -> FitResult:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 10 or not np.all(np.isfinite(p)):
@@ -460,6 +462,7 @@ def _fit(
     rng = np.random.default_rng(seed)
     q_fit = q if len(q) <= fit_points else q[rng.choice(len(q), size=fit_points, replace=False)]
     full = _Problem(q_fit, view, partial, prior_weight, coverage_weight)
+    full.eta, full.omega = _angle_grid(*grid)
     full.scale_bounds = (SCALE_BOUNDS_M[0] / s, SCALE_BOUNDS_M[1] / s)
     occ = None
     if partial and occluders is not None:
@@ -483,6 +486,7 @@ def _fit(
             n_polish,
             max_nfev,
             polish_iterations,
+            screen_grid,
         )
     if init is not None:
         starts = [(init.scales / s, init.shapes, init.rotation, (init.translation - centre) / s)]
@@ -532,6 +536,7 @@ def _fit_hypotheses(
     n_polish: int,
     max_nfev: int,
     polish_iterations: int,
+    screen_grid: tuple[int, int],
 ) -> FitResult:
     """Screen SQ hypotheses (parent frame) together on a subsample, polish the best on ``full``.
 
@@ -556,7 +561,7 @@ def _fit_hypotheses(
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
         screen = _Problem(sub, full.view, full.partial, full.prior_w, full.coverage_w)
         screen.scale_bounds, screen.occ = full.scale_bounds, full.occ
-        screen.eta, screen.omega = _angle_grid(11, 16)
+        screen.eta, screen.omega = _angle_grid(*screen_grid)
         xs, cost = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
         nfev += screen_iterations * (len(inits) * 12)
         order = np.argsort(cost)[: max(n_polish, 1)]

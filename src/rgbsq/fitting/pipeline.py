@@ -63,16 +63,18 @@ class FitterConfig:
     icp_max_shift: float = 0.25  # reject ICP moves beyond this fraction of the cloud size
     icp_max_turn_deg: float = 30.0  # ... or turns beyond this angle
     refine_nfev: int = 30
-    refine_points: int = 300
+    refine_points: int = 256
     refine_prior_weight: float = 0.002
     optim_nfev: int = 40
     # refinement starts: the network SQ and its ambiguity hypotheses (fitting.hypotheses),
     # screened together (batched LM on screen_points points), the best n_polish refined
     hypotheses: bool = True
-    screen_points: int = 128
-    screen_iterations: int = 4
+    screen_points: int = 96
+    screen_iterations: int = 5
     n_polish: int = 3
-    polish_iterations: int = 8  # > 0: batched LM polish of the survivors; 0: scipy each
+    polish_iterations: int = 10  # > 0: batched LM polish of the survivors; 0: scipy each
+    refine_grid: tuple[int, int] = (13, 22)  # (η, ω) counts of the coverage samples
+    screen_grid: tuple[int, int] = (9, 12)
     pca_all_depths: bool = False
     pca_starts: bool = True  # add the optimisation fitter's 2 view-aligned PCA starts
     # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
@@ -256,6 +258,8 @@ class SceneFitter:
             screen_iterations=cfg.screen_iterations,
             n_polish=cfg.n_polish,
             polish_iterations=cfg.polish_iterations,
+            grid=cfg.refine_grid,
+            screen_grid=cfg.screen_grid,
             occluders=occluders,
             seed=cfg.seed,
         ).superquadric

@@ -32,6 +32,10 @@ def _add_options(p: argparse.ArgumentParser, scenes: int) -> None:
     p.add_argument("--time-budget-s", type=float, default=1100.0, help="wall time for all scenes")
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
     p.add_argument(
+        "--max-pushes", type=int, default=2,
+        help="pushes in a row when no grasp is left (0 = never push)",
+    )  # fmt: skip
+    p.add_argument(
         "--fitting-method",
         default="",
         help="sq_fitting_node method ('' = its default), "
@@ -54,6 +58,7 @@ def _options(args, snapshot: bool):
         mode=args.mode,
         time_budget_s=args.time_budget_s,
         max_attempts=args.max_attempts,
+        max_pushes=args.max_pushes,
         snapshot=snapshot,
         fitting_method=args.fitting_method,
     )

@@ -40,7 +40,8 @@ class EvalOptions:
     depth_noise: ideal | tof | mono; masks: geometric | ground_truth | sam2; planner: sq | obb |
     centroid; mode: graph | oracle | auto (graph when all its nodes are installed);
     time_budget_s: wall time for all scenes (each scene gets an equal share of what is left);
-    max_attempts: picks per scene; snapshot: save the camera image of each round."""
+    max_attempts: picks per scene; max_pushes: the controller's max_pushes_in_a_row (pushes
+    when no grasp is left; 0 = never); snapshot: save the camera image of each round."""
 
     scenes: int = 8
     seed: int = 0
@@ -53,6 +54,7 @@ class EvalOptions:
     mode: str = "auto"
     time_budget_s: float = 1100.0
     max_attempts: int = 25
+    max_pushes: int = 2
     snapshot: bool = False
     fitting_method: str = ""
 
@@ -71,6 +73,8 @@ class EvalOptions:
                 f"need scenes >= 1 and 1 <= min_objects <= max_objects <= 40, got {self.scenes}, "
                 f"{self.min_objects}..{self.max_objects}"
             )
+        if not 0 <= self.max_pushes <= 10:
+            raise ConfigError(f"max_pushes must be in [0, 10], got {self.max_pushes}")
 
 
 def installed_executables(env: dict[str, str]) -> set[tuple[str, str]]:
@@ -209,6 +213,7 @@ def run_evaluation(
                             "planner_mode": "service" if mode == "graph" else "ground_truth",
                             "oracle_planner": opts.planner,
                             "max_attempts": opts.max_attempts,
+                            "max_pushes_in_a_row": opts.max_pushes,
                             "max_rounds": 2 * opts.max_attempts + 10,
                             "snapshot_dir": str(out_dir / f"images_{k:02d}")
                             if opts.snapshot

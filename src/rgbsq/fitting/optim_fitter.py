@@ -387,12 +387,14 @@ def partial_starts(
     viewpoint: npt.ArrayLike | None = None,
     shapes: npt.ArrayLike | None = None,
     all_depths: bool = False,
+    all_shapes: bool = False,
 ) -> list[Superquadric]:
     """The from-scratch fitter's view-aligned PCA starts for a partial cloud (N, 3) [m].
 
     One frame with the SQ z along the viewing ray and one with it along the main lateral axis,
     at the first hidden-depth guess (both guesses with ``all_depths``); exponents ``shapes``
-    (2,) (default the first shape seed). Same frame as the cloud; ``viewpoint`` None = origin.
+    (2,) (default the first shape seed), plus every shape seed with ``all_shapes``. Same
+    frame as the cloud; ``viewpoint`` None = origin.
     """
     p = np.asarray(points, dtype=float)
     centre = p.mean(axis=0)
@@ -400,10 +402,14 @@ def partial_starts(
     vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
     out = []
     for k, (sc, sh, R, t) in enumerate(_candidates((p - centre) / s, (vp - centre) / s, True)):
-        if k % len(SHAPE_SEEDS) or (k >= 2 * len(SHAPE_SEEDS) and not all_depths):
+        if (k % len(SHAPE_SEEDS) and not all_shapes) or (
+            k >= 2 * len(SHAPE_SEEDS) and not all_depths
+        ):
             continue
         sc = np.clip(sc * s, *SCALE_BOUNDS_M)
-        out.append(Superquadric(sc, sh if shapes is None else shapes, R, t * s + centre))
+        out.append(Superquadric(sc, sh, R, t * s + centre))
+        if shapes is not None and k % len(SHAPE_SEEDS) == 0:
+            out[-1] = out[-1].replace(shapes=shapes)
     return out
 
 

@@ -76,6 +76,7 @@ class FitterConfig:
     refine_grid: tuple[int, int] = (13, 22)  # (η, ω) counts of the coverage samples
     screen_grid: tuple[int, int] = (9, 12)
     pca_all_depths: bool = False
+    pca_all_shapes: bool = False  # also the fitter's fixed shape seeds (0.3, 0.3), (0.3, 1)
     pca_starts: bool = True  # add the optimisation fitter's 2 view-aligned PCA starts
     # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
     use_occluders: bool = True
@@ -242,7 +243,12 @@ class SceneFitter:
                 network_hypotheses(
                     sq,
                     extra=(
-                        partial_starts(cloud, shapes=sq.shapes, all_depths=cfg.pca_all_depths)
+                        partial_starts(
+                            cloud,
+                            shapes=sq.shapes,
+                            all_depths=cfg.pca_all_depths,
+                            all_shapes=cfg.pca_all_shapes,
+                        )
                         if cfg.pca_starts
                         else ()
                     ),

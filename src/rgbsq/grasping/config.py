@@ -139,6 +139,10 @@ class GraspPlannerConfig:
       top_down_tol: grasps whose top-down scores differ by less than this are tied and ordered
         by distance to the SQ's centre of mass.
       max_ranked: stop once this many valid grasps are found (exhaustive=True checks all).
+    Observation check:
+      cloud_check: keep a grasp only where the target's observed cloud has points between the
+        pads reaching min_pad_overlap above the fingertips (:mod:`rgbsq.grasping.cloud_check`);
+        catches grasps planned on a fit that is off the real object.
     """
 
     spin_step_deg: float = 15.0
@@ -173,6 +177,7 @@ class GraspPlannerConfig:
     top_down_tol: float = 0.02
     max_ranked: int = 20
     exhaustive: bool = False
+    cloud_check: bool = True
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:

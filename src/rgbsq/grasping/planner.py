@@ -1,12 +1,13 @@
-"""The grasp planner facade: sample → quality gate → rank → collision → IK, lazily.
+"""The grasp planner facade: sample → quality gate → rank → cloud check → collision → IK, lazily.
 
 :class:`GraspPlanner` samples SQ grasps (:mod:`rgbsq.grasping.sampling`), drops candidates in
 badly fitted regions (:mod:`rgbsq.grasping.quality_gate`), orders the rest (top-down, then
 centre-of-mass distance, :mod:`rgbsq.grasping.ranking`) and checks them in that order in chunks
-against the planning scene (bin, every object's SQ and observed cloud) and the UR5e IK until
-``max_ranked`` valid grasps are found and no unchecked candidate can still tie with the best
-one (``exhaustive=True`` checks all). Each rejected candidate counts once, under the first test
-it fails (order of :data:`rgbsq.grasping.types.REJECTION_REASONS`).
+against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning scene (bin, every
+object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
+no unchecked candidate can still tie with the best one (``exhaustive=True`` checks all). Each
+rejected candidate counts once, under the first test it fails (order of
+:data:`rgbsq.grasping.types.REJECTION_REASONS`).
 
 Baselines (:mod:`rgbsq.grasping.baselines`) reuse the same pipeline with their own candidates.
 """
@@ -19,6 +20,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.grasping.cloud_check import closing_region_agreement
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
@@ -186,9 +188,32 @@ class GraspPlanner:
         valid: list[tuple[int, np.ndarray | None, bool]] = []  # (index, q (3, 6), flipped)
         n_eval = sum(cands.rejected.values()) + int(np.count_nonzero(~passes))
         pos = 0
+        clouds = {o.instance_id: o.cloud for o in objects}
+        if cfg.cloud_check:
+            notes += [
+                f"object {o.instance_id}: empty cloud, cloud check skipped"
+                for o in target_objs
+                if len(o.cloud) == 0
+            ]
+        t_cloud = 0.0
         while pos < len(order):
             chunk = order[pos : pos + _CHUNK]
             pos += len(chunk)
+            if cfg.cloud_check:
+                t = time.perf_counter()
+                agree = np.zeros(len(chunk), dtype=bool)
+                for inst in np.unique(cands.instance_id[chunk]):
+                    sel = cands.instance_id[chunk] == inst
+                    agree[sel] = closing_region_agreement(
+                        cands.T_world_tcp[chunk[sel]],
+                        cands.opening[chunk[sel]],
+                        clouds[int(inst)],
+                        cfg,
+                    )
+                rejections["cloud_mismatch"] += int(np.count_nonzero(~agree))
+                n_eval += int(np.count_nonzero(~agree))
+                chunk = chunk[agree]
+                t_cloud += time.perf_counter() - t
             t = time.perf_counter()
             prefixes = [f"obj/{i}/" for i in cands.instance_id[chunk]]
             reports = pscene.check_batch(
@@ -234,6 +259,7 @@ class GraspPlanner:
                 best_score = max(cands.top_down[i] for i, _, _ in valid)
                 if suffix_max[pos] < best_score - cfg.top_down_tol:
                     break
+        timings["cloud_check"] = 1e3 * t_cloud
         timings["collision"] = 1e3 * t_col
         timings["ik"] = 1e3 * t_ik
         if T_world_base is None:

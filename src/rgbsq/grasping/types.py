@@ -19,6 +19,7 @@ REJECTION_REASONS: tuple[str, ...] = (
     "approach_limit",  # approach tilted more than max_tilt_deg from straight down
     "too_wide",  # width + opening margin exceeds the stroke
     "low_quality",  # a contact region's mean SQ quality C̄_k ≤ sigma
+    "cloud_mismatch",  # too little observed cloud between the pads, or only below the tips
     "collision_bin",  # gripper (swept) hits a bin wall or the floor
     "collision_object",  # gripper hits another object's SQ or cloud
     "collision_target",  # palm / wrist hits the target (grasp too deep or target too tall)

@@ -1,0 +1,63 @@
+"""Does the observed cloud agree that a grasp closes on something?
+
+A grasp is planned on the fitted SQ; when the fit is off by a centimetre the pads can close
+beside the real object or above its top ("nothing held after closing"). The observed cloud of
+the target is measured, not fitted, so each candidate is checked against it: enough cloud
+points must lie in the closing region between the pads, and the first of them along the
+approach must be at least ``min_pad_overlap`` above the fingertips (the pads reach that far
+down the real object). The check is a cheap box test in the TCP frame, vectorised over
+candidates and points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rgbsq.grasping.config import GraspPlannerConfig
+
+#: at most this many cloud points per object are tested (a random subset)
+MAX_POINTS = 1500
+
+
+def closing_region_agreement(
+    T_world_tcp: np.ndarray,
+    opening: np.ndarray,
+    cloud_world: np.ndarray,
+    cfg: GraspPlannerConfig,
+    min_points: int = 8,
+    chunk: int = 64,
+) -> np.ndarray:
+    """(K,) True where the cloud (N, 3) [m] supports the K grasps (K, 4, 4) with openings (K,).
+
+    Closing region in the TCP frame (x closing, y pad width, z approach): |x| < opening / 2,
+    |y| < finger_width / 2, and z between the palm face and the fingertips. Supported when at
+    least ``min_points`` points (scaled down when the cloud was subsampled) are in it and the
+    smallest z among them is ≤ tip_ahead − min_pad_overlap. An empty cloud cannot be checked
+    against: every grasp passes (the planner notes it).
+    """
+    T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
+    op = np.asarray(opening, dtype=float).reshape(-1)
+    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
+    out = np.zeros(len(T), dtype=bool)
+    if len(pts) == 0:
+        return np.ones(len(T), dtype=bool)
+    need = min_points
+    if len(pts) > MAX_POINTS:
+        pick = np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)
+        need = max(3, round(min_points * MAX_POINTS / len(pts)))
+        pts = pts[pick]
+    g = cfg.gripper
+    z_deepest = g.tip_ahead - cfg.min_pad_overlap
+    for a in range(0, len(T), chunk):
+        R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
+        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
+        inside = (
+            (np.abs(local[..., 0]) < 0.5 * op[a : a + chunk, None])
+            & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
+            & (local[..., 2] > -g.palm_behind)
+            & (local[..., 2] < g.tip_ahead)
+        )
+        count = inside.sum(axis=1)
+        first = np.where(inside, local[..., 2], np.inf).min(axis=1)
+        out[a : a + chunk] = (count >= need) & (first <= z_deepest)
+    return out

@@ -1,25 +1,40 @@
 """Optimisation-only SQ fitter: multi-start bounded robust least squares on all 11 parameters.
 
-Used (a) as the baseline the learned fitter must beat on partial single-view clouds and (b) to fit
-ground-truth SQs to complete object surfaces (``partial=False``).
+Used (a) as the baseline the learned fitter must beat on partial single-view clouds, (b) as the
+learned fitter's refinement (``init=`` / ``inits=``) and (c) to fit ground-truth SQs to complete
+object surfaces (``partial=False``).
 
 Objective (points normalised to unit extent around their centroid, undone afterwards):
 
-* **surface term** – signed radial (Gross–Boult) distance of every observed point;
+* **surface term** – distance of every observed point to the SQ: for partial clouds the
+  first-order Euclidean distance (:func:`euclidean_residual`, radial × cos(ray, normal)); for
+  complete clouds the signed radial (Gross–Boult) distance. The plain radial distance inflates
+  the error of points on flat faces far from the axis, which biased noisy partial fits (thin
+  plates grew by centimetres into the unseen back);
 * **visible-coverage term** (``partial=True``) – a fixed (η, ω) grid of SQ surface points is
-  weighted by how much it faces the camera (``sigmoid(8 · n·v)``, v towards the viewpoint); each
-  weighted point should have an observed point near it (KD-tree distance). This stops the fit from
-  bulging towards the camera or collapsing to a thin cap; sides facing away are unconstrained;
+  weighted by how much it faces the camera (``sigmoid(FACING_GAIN · (n·v − FACING_OFFSET))``,
+  v towards the viewpoint); each weighted point should have an observed point near it (KD-tree
+  distance, the first ``COVERAGE_SLACK`` cloud spacings free: a discrete cloud never lies
+  exactly on every grid point). Grid points hidden behind ``occluders`` (other objects' points on
+  the same camera ray, :class:`_Occluders`) get no weight. This stops the fit from bulging
+  towards the camera or collapsing to a thin cap without pulling a true SQ's silhouette rim,
+  unseen back or occluded part towards the visible side (the old ``sigmoid(8 n·v)`` weight gave
+  back faces up to 0.5 and moved fits started at the true SQ by ~3 mm median, far more in
+  clutter);
 * **coverage term** (``partial=False``) – the same for every grid point (symmetric Chamfer-like);
 * **weak prior** – log-scales and exponents pulled gently towards the start value.
 
 Parameters: ``[log a1, log a2, log a3, ε1, ε2, rotvec (3) about the start rotation, t (3)]`` with
-bounds (scales 2 mm – 0.6 m, ε ∈ [0.1, 2]), solved by scipy ``least_squares`` (TRF, soft_l1).
+bounds (scales 2 mm – 0.6 m, ε ∈ [0.1, 2]), solved by scipy ``least_squares`` (TRF, soft_l1) or,
+for many starts at once, by a vectorised Levenberg–Marquardt (:meth:`_Problem.solve_batch`).
+Finite-difference Jacobians reuse the base point's nearest neighbours and occlusion mask.
 
 Initialisation: PCA of the cloud. For partial clouds the camera sees the front only, so start
 frames have one axis along the viewing ray and the centre is put *behind* the visible surface by
 a hidden half-depth guessed from the lateral extents; several frames × shape seeds × depths are
-screened on a subsample and the best is polished on all points.
+screened on a subsample and the best is polished on all points. ``inits=`` (several given SQs,
+e.g. :func:`rgbsq.fitting.hypotheses.network_hypotheses`) are screened together by batched LM
+and the best ``n_polish`` polished (batched LM with ``polish_iterations`` > 0, else scipy).
 """
 
 from __future__ import annotations
@@ -35,8 +50,7 @@ from scipy.spatial.transform import Rotation
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.sq import Superquadric
-from rgbsq.sq.implicit import gradient_direction, radial_distance
-from rgbsq.sq.sampling import parametric_points_local
+from rgbsq.sq.implicit import radial_distance
 
 SCALE_BOUNDS_M = (0.002, 0.6)
 SHAPE_BOUNDS = (0.1, 2.0)
@@ -74,7 +88,7 @@ def euclidean_residual(
     lz = (2.0 / e1) * (lax[..., 2] - np.log(a[..., 2]))
     lxy = np.logaddexp(lx, ly)
     lf = np.logaddexp((e2 / e1) * lxy, lz)
-    r = np.linalg.norm(p, axis=-1)
+    r = np.sqrt(np.einsum("...i,...i->...", p, p))
     d_r = r * -np.expm1(-0.5 * e1 * lf)
     common = (e2 / e1 - 1.0) * lxy
     lg = np.stack([common + lx - lax[..., 0], common + ly - lax[..., 1], lz - lax[..., 2]], -1)
@@ -93,7 +107,50 @@ def _angle_grid(n_eta: int, n_omega: int) -> tuple[np.ndarray, np.ndarray]:
     return eta.ravel(), omega.ravel()
 
 
-_ETA, _OMEGA = _angle_grid(17, 28)
+class _Grid:
+    """Fixed (η, ω) coverage samples with their signed-power logs precomputed.
+
+    Surface points and (parametric) normals of B SQs at these angles are then products of
+    ``exp(ε · log|cos|)`` terms: no per-evaluation logs and no implicit-gradient evaluation.
+    """
+
+    def __init__(self, n_eta: int, n_omega: int) -> None:
+        eta, omega = _angle_grid(n_eta, n_omega)
+        self.size = len(eta)
+
+        def split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return np.sign(v), np.log(np.maximum(np.abs(v), 1e-300))
+
+        (self.sce, self.lce), (self.sse, self.lse) = split(np.cos(eta)), split(np.sin(eta))
+        (self.scw, self.lcw), (self.ssw, self.lsw) = split(np.cos(omega)), split(np.sin(omega))
+
+    def points_and_normals(self, scales: np.ndarray, shapes: np.ndarray):
+        """scales (B, 3), shapes (B, 2) -> local points (B, K, 3), unit normals (B, K, 3)."""
+        a1, a2, a3 = (scales[:, i : i + 1] for i in range(3))
+        e1, e2 = shapes[:, 0:1], shapes[:, 1:2]
+        ce = self.sce * np.exp(e1 * self.lce)
+        pts = np.stack(
+            [
+                a1 * ce * self.scw * np.exp(e2 * self.lcw),
+                a2 * ce * self.ssw * np.exp(e2 * self.lsw),
+                a3 * self.sse * np.exp(e1 * self.lse),
+            ],
+            axis=-1,
+        )
+        cn = self.sce * np.exp((2.0 - e1) * self.lce)
+        n = np.stack(
+            [
+                cn * self.scw * np.exp((2.0 - e2) * self.lcw) / a1,
+                cn * self.ssw * np.exp((2.0 - e2) * self.lsw) / a2,
+                self.sse * np.exp((2.0 - e1) * self.lse) / a3,
+            ],
+            axis=-1,
+        )
+        n /= np.sqrt(np.einsum("bki,bki->bk", n, n))[..., None]
+        return pts, n
+
+
+_GRID = _Grid(17, 28)
 
 
 @dataclass(frozen=True)
@@ -131,7 +188,7 @@ class _Problem:
         self.n = len(pts)
         self.scale_bounds = (0.0, np.inf)
         self.occ: _Occluders | None = None
-        self.eta, self.omega = _ETA, _OMEGA
+        self.grid = _GRID
         self.spacing = (
             float(np.median(self.tree.query(pts, k=2)[0][:, 1])) if len(pts) > 1 else 0.0
         )
@@ -164,7 +221,7 @@ class _Problem:
             r_obs = euclidean_residual(local, sc, sh)
         else:
             r_obs = radial_distance(local, sc, sh)
-        grid_local = parametric_points_local(sc, sh, self.eta, self.omega)  # (B, K, 3)
+        grid_local, grid_n = self.grid.points_and_normals(scales, shapes)  # (B, K, 3) each
         grid = np.matmul(grid_local, R.transpose(0, 2, 1)) + t[:, None, :]
         B, K = grid.shape[:2]
         fresh = np.arange(B) if base is None else np.flatnonzero(base == np.arange(B))
@@ -179,13 +236,14 @@ class _Problem:
             nn = np.empty((B, K), dtype=np.int64)
             nn[fresh] = j_f.reshape(len(fresh), K)
             nn = nn[base]
-            d_cov = np.linalg.norm(grid - self.pts[nn], axis=-1)
+            diff = grid - self.pts[nn]
+            d_cov = np.sqrt(np.einsum("bki,bki->bk", diff, diff))
             if occluded is not None:
                 occluded = occluded[base]
         if self.partial and self.view is not None:
-            normals = np.matmul(gradient_direction(grid_local, sc, sh), R.transpose(0, 2, 1))
+            normals = np.matmul(grid_n, R.transpose(0, 2, 1))
             to_cam = self.view - grid
-            to_cam /= np.linalg.norm(to_cam, axis=-1, keepdims=True)
+            to_cam /= np.sqrt(np.einsum("bki,bki->bk", to_cam, to_cam))[..., None]
             facing = np.einsum("bki,bki->bk", normals, to_cam)
             w = 1.0 / (1.0 + np.exp(-FACING_GAIN * (facing - FACING_OFFSET)))
             if occluded is not None:
@@ -468,7 +526,7 @@ def _fit(
     rng = np.random.default_rng(seed)
     q_fit = q if len(q) <= fit_points else q[rng.choice(len(q), size=fit_points, replace=False)]
     full = _Problem(q_fit, view, partial, prior_weight, coverage_weight)
-    full.eta, full.omega = _angle_grid(*grid)
+    full.grid = _Grid(*grid)
     full.scale_bounds = (SCALE_BOUNDS_M[0] / s, SCALE_BOUNDS_M[1] / s)
     occ = None
     if partial and occluders is not None:
@@ -567,7 +625,7 @@ def _fit_hypotheses(
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
         screen = _Problem(sub, full.view, full.partial, full.prior_w, full.coverage_w)
         screen.scale_bounds, screen.occ = full.scale_bounds, full.occ
-        screen.eta, screen.omega = _angle_grid(*screen_grid)
+        screen.grid = _Grid(*screen_grid)
         xs, cost = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
         nfev += screen_iterations * (len(inits) * 12)
         order = np.argsort(cost)[: max(n_polish, 1)]

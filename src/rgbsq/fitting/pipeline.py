@@ -10,8 +10,16 @@
    at the camera, z towards the cloud centroid: the frame the network was trained in; the roll
    about z is irrelevant because training rolls the camera at random);
 4. post-processing: rigid ICP of the SQ surface to the cloud (:func:`refine.icp_refine`), then
-   the partial-aware 11-parameter refinement (:func:`refine.refine_superquadric`);
-   ``no_post`` skips both.
+   the partial-aware 11-parameter refinement (:mod:`rgbsq.fitting.optim_fitter`): the ICP'd
+   network SQ and the guesses its parameter ambiguities make equally plausible
+   (:func:`rgbsq.fitting.hypotheses.network_hypotheses`: other axis assignments, a 90° turn
+   about the view ray, the fitter's 2 PCA starts) are screened together by a batched LM and
+   the best 3 polished; the other instances' clouds (and ``context``) mark occluded SQ
+   samples. ``no_post`` skips both.
+
+Pre-processing keeps every piece of a cloud after statistical outlier removal (an occluder
+often splits an object in two; ``keep_largest_cluster`` restores the DBSCAN largest-cluster
+step of :func:`rgbsq.fitting.preprocess.preprocess_cloud`).
 
 Methods: ``full``, ``no_pre``, ``no_post``, ``no_global``, ``no_local`` (ablation checkpoints),
 ``optim_only`` (no network: :func:`rgbsq.fitting.optim_fitter.fit_superquadric` alone).
@@ -63,7 +71,7 @@ class FitterConfig:
     icp_max_shift: float = 0.25  # reject ICP moves beyond this fraction of the cloud size
     icp_max_turn_deg: float = 30.0  # ... or turns beyond this angle
     refine_nfev: int = 30
-    refine_points: int = 256
+    refine_points: int = 512  # FPS of the filtered cloud the refinement fits (network: 256)
     refine_prior_weight: float = 0.002
     optim_nfev: int = 40
     # refinement starts: the network SQ and its ambiguity hypotheses (fitting.hypotheses),
@@ -145,7 +153,9 @@ class SceneFitter:
     def n_points(self) -> int:
         return self._net.config.n_points if self._net is not None else 1000
 
-    def _prepare(self, points: np.ndarray, up: np.ndarray) -> np.ndarray:
+    def _prepare(self, points: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Network cloud (n_points, 3) and, where ``refine_points`` asks for more, a denser FPS
+        (M, 3) of the same filtered cloud for the refinement (else None)."""
         from rgbsq.fitting import preprocess as pre
 
         cfg = self.config
@@ -164,13 +174,16 @@ class SceneFitter:
                 raise pre.BadCloudError(
                     "too_few_points", f"{len(p)} points left after outlier removal"
                 )
-            return pre.farthest_point_sample(p, self.n_points)
+            dense = None
+            if cfg.refine_points > self.n_points and len(p) > self.n_points:
+                dense = pre.farthest_point_sample(p, min(cfg.refine_points, len(p)))
+            return pre.farthest_point_sample(p, self.n_points), dense
         if cfg.method == "no_pre":
             p = pre.validate_cloud(points, cfg.min_points, cfg.max_extent, allow_non_finite=True)
             rng = np.random.default_rng(cfg.seed)
             if len(p) >= self.n_points:
-                return p[rng.choice(len(p), self.n_points, replace=False)]
-            return p[np.resize(np.arange(len(p)), self.n_points)]
+                return p[rng.choice(len(p), self.n_points, replace=False)], None
+            return p[np.resize(np.arange(len(p)), self.n_points)], None
         res = pre.preprocess_cloud(
             points,
             n_points=self.n_points,
@@ -178,7 +191,7 @@ class SceneFitter:
             min_points=cfg.min_points,
             max_extent=cfg.max_extent,
         )
-        return res.points
+        return res.points, None
 
     def _network(self, clouds: list[np.ndarray]) -> list[Superquadric]:
         import torch
@@ -288,6 +301,7 @@ class SceneFitter:
         cfg = self.config
         results: dict[int, InstanceFit] = {}
         ready = []  # (position, id, cloud in view frame, T_frame_view, n_raw, timings)
+        dense: dict[int, np.ndarray | None] = {}  # denser refinement clouds (refine_points)
         for pos, (iid, pts, vp) in enumerate(instances):
             timings: dict[str, float] = {}
             t0 = time.perf_counter()
@@ -303,7 +317,10 @@ class SceneFitter:
                 T_fv = view_frame(valid, viewpoint)
                 local = (valid - T_fv[:3, 3]) @ T_fv[:3, :3]
                 up = -np.array([0.0, 0.0, 1.0])  # against the viewing direction
-                cloud = self._prepare(local, up) if cfg.method != "optim_only" else local
+                if cfg.method == "optim_only":
+                    cloud = local
+                else:
+                    cloud, dense[pos] = self._prepare(local, up)
             except BadCloudError as exc:
                 results[pos] = InstanceFit(int(iid), None, 0.0, n_raw, str(exc), timings)
                 continue
@@ -347,7 +364,8 @@ class SceneFitter:
                 else:
                     sq = sqs[k]
                     if cfg.method != "no_post":
-                        sq = self._post(sq, cloud, timings, occ)
+                        d = dense.get(pos)
+                        sq = self._post(sq, cloud if d is None else d, timings, occ)
                 d = np.abs(sq.radial_distance(cloud))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
                 results[pos] = InstanceFit(

@@ -40,10 +40,11 @@ def test_grasp_on_the_object_is_supported_and_off_or_shallow_ones_are_not():
             _top_down(0.5, 0.0, top - 0.02),  # centred, tips 20 mm below the top
             _top_down(0.56, 0.0, top - 0.02),  # 6 cm beside the box: nothing between the pads
             _top_down(0.5, 0.0, top - 0.004),  # tips only 4 mm below the top (< 10 mm overlap)
+            _top_down(0.5, 0.042, top - 0.02),  # closing centre beyond the box's edge (y 0.02)
         ]
     )
-    ok = closing_region_agreement(poses, np.full(3, 0.05), cloud, CFG)
-    assert ok.tolist() == [True, False, False]
+    ok = closing_region_agreement(poses, np.full(4, 0.05), cloud, CFG)
+    assert ok.tolist() == [True, False, False, False]
 
 
 def test_empty_cloud_cannot_veto():

@@ -5,7 +5,8 @@ beside the real object or above its top ("nothing held after closing"). The obse
 the target is measured, not fitted, so each candidate is checked against it: enough cloud
 points must lie in the closing region between the pads, and the first of them along the
 approach must be at least ``min_pad_overlap`` above the fingertips (the pads reach that far
-down the real object). The check is a cheap box test in the TCP frame, vectorised over
+down the real object), and they must lie on both sides of the closing centre (not just the
+object's edge). The check is a cheap box test in the TCP frame, vectorised over
 candidates and points.
 """
 
@@ -17,6 +18,9 @@ from rgbsq.grasping.config import GraspPlannerConfig
 
 #: at most this many cloud points per object are tested (a random subset)
 MAX_POINTS = 1500
+#: the measured points between the pads must reach this far [m] on both sides of the closing
+#: centre (at most a quarter of the opening): a grasp on the object's edge squeezes it out
+STRADDLE_M = 0.005
 
 
 def closing_region_agreement(
@@ -31,8 +35,9 @@ def closing_region_agreement(
 
     Closing region in the TCP frame (x closing, y pad width, z approach): |x| < opening / 2,
     |y| < finger_width / 2, and z between the palm face and the fingertips. Supported when at
-    least ``min_points`` points (scaled down when the cloud was subsampled) are in it and the
-    smallest z among them is ≤ tip_ahead − min_pad_overlap. An empty cloud cannot be checked
+    least ``min_points`` points (scaled down when the cloud was subsampled) are in it, they
+    reach ``STRADDLE_M`` past the closing centre on both sides (along x), and the smallest z
+    among them is ≤ tip_ahead − min_pad_overlap. An empty cloud cannot be checked
     against: every grasp passes (the planner notes it).
     """
     T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
@@ -59,5 +64,10 @@ def closing_region_agreement(
         )
         count = inside.sum(axis=1)
         first = np.where(inside, local[..., 2], np.inf).min(axis=1)
-        out[a : a + chunk] = (count >= need) & (first <= z_deepest)
+        x_lo = np.where(inside, local[..., 0], np.inf).min(axis=1)
+        x_hi = np.where(inside, local[..., 0], -np.inf).max(axis=1)
+        straddle = np.minimum(STRADDLE_M, 0.25 * op[a : a + chunk])
+        out[a : a + chunk] = (
+            (count >= need) & (first <= z_deepest) & (x_lo < -straddle) & (x_hi > straddle)
+        )
     return out

@@ -3,7 +3,8 @@
 The real grasp_planner_node needs the perception nodes (detect_instances), which do not exist
 yet; this serves PlanGrasp from the simulator's true SQs (sim/get_object_poses) with the planner
 core (rgbsq.cell.oracle). With ``-p unreachable_first:=true`` it puts an unreachable grasp
-(1.5 m beyond the robot) first, so the controller must skip it.
+(1.5 m beyond the robot) first, so the controller must skip it; with ``-p no_grasps:=true`` it
+answers "nothing reachable" (with the scene), so the controller must fall back to pushing.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class StandIn(Node):
     def __init__(self) -> None:
         super().__init__("standin_plan_grasp")
         self.declare_parameter("unreachable_first", False)
+        self.declare_parameter("no_grasps", False)
         self.cell = CellConfig()
         self.planner = make_planner("sq")
         group = ReentrantCallbackGroup()
@@ -93,7 +95,7 @@ class StandIn(Node):
             T[:3, 3] = UNREACHABLE_XYZ
             grasps.insert(0, self._candidate(T, 0.04, grasps[0].target_instance_id, header))
         response.timings = [StageTiming(stage="planning", seconds=time.perf_counter() - t0)]
-        if not grasps:
+        if not grasps or self.get_parameter("no_grasps").value:
             response.success, response.message = False, "nothing reachable"
             return response
         response.success, response.message = True, "stand-in: ground-truth SQs"

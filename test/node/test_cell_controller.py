@@ -9,6 +9,7 @@ going, skip the unreachable grasp the stand-in puts first, and end by itself wit
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import sys
 import time
@@ -50,24 +51,24 @@ def _records(path: Path) -> list[dict]:
     return [r for r in _lines(path) if not r.get("summary")]
 
 
-def _bridge(graph):
+def _bridge(graph, n_objects: int = 3):
     return graph.start(
         NodeSpec(
             "rgbsq_sim_bridge",
             "pybullet_bridge",
             str(ROOT / "params" / "pybullet_bridge.yaml"),
-            {"initial_object_count": 3, "initial_seed": 0, "camera_rate_hz": 0.5},
+            {"initial_object_count": n_objects, "initial_seed": 0, "camera_rate_hz": 0.5},
         )
     )
 
 
-def _standin(graph):
+def _standin(graph, **parameters):
     return graph.start(
         ScriptSpec(
             "test",
             "standin_plan_grasp",
             script=str(STANDIN),
-            parameters={"unreachable_first": True},
+            parameters={"unreachable_first": True, **parameters},
         )
     )
 
@@ -124,3 +125,44 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
         assert any(np.allclose(s["position"], UNREACHABLE_XYZ) for s in skipped), r["extra"]
         assert r["timings"]["motion"] > 0
     assert summary[0]["attempts"] == len(executed)
+
+
+@pytest.mark.slow
+def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
+    """The planner finds no grasp: the controller pushes a cramped object (at most
+    max_pushes_in_a_row times in a row), the object really moves, and no pick is counted."""
+    log = tmp_path / "picks.jsonl"
+    _bridge(node_graph, n_objects=10)
+    _standin(node_graph, no_grasps=True)
+    controller = node_graph.start(
+        NodeSpec(
+            "rgbsq_grasping",
+            "cell_controller",
+            str(ROOT / "params" / "cell_controller.yaml"),
+            {
+                "autostart": True,
+                "exit_when_done": True,
+                "log_file": str(log),
+                "max_consecutive_failures": 4,
+                "max_pushes_in_a_row": 2,
+                "plan_timeout_s": 20.0,
+            },
+        )
+    )
+    assert wait_until(lambda: not controller.alive, 240.0), controller.log_tail()
+    assert controller.process.returncode == 0, controller.log_tail()
+    records = _records(log)
+    summary = next(r for r in _lines(log) if r.get("summary"))
+    outcomes = [r["outcome"] for r in records]
+    assert outcomes[:2] == ["pushed", "pushed"], (outcomes, controller.log_tail())
+    assert outcomes[2:] == ["no_grasp"] * (len(outcomes) - 2)  # no third push in a row
+    assert summary["attempts"] == 0 and summary["stop_reason"], summary
+    for before, after in itertools.pairwise(records[:3]):
+        push = before["extra"]["push"]
+        assert before["timings"]["motion"] > 0 and push["distance"] > 0
+        target = push["instance"]
+        p0 = next(d for d in before["extra"]["ground_truth"] if d["instance_id"] == target)
+        p1 = next(d for d in after["extra"]["ground_truth"] if d["instance_id"] == target)
+        moved = np.subtract(p1["translation"], p0["translation"])[:2]
+        assert np.linalg.norm(moved) > 0.01, (push, moved)
+        assert moved @ np.array(push["direction"][:2]) > 0, (push, moved)  # the planned way

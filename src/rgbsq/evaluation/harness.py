@@ -226,7 +226,9 @@ def run_evaluation(
                 seen = 0
                 while controller.alive and time.monotonic() < deadline:
                     time.sleep(0.5)
-                    lines = log.read_text().splitlines() if log.is_file() else []
+                    text = log.read_text() if log.is_file() else ""
+                    # only whole lines: the controller may be half-way through writing one
+                    lines = text[: text.rfind("\n") + 1].splitlines()
                     for line in lines[seen:]:
                         r = json.loads(line)
                         if not r.get("summary"):

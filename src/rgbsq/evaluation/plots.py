@@ -73,7 +73,8 @@ def pick_figure(
     record: PickRecord, image: np.ndarray | None, cell: CellConfig, path: Path, title: str
 ) -> Path:
     """Camera view (the image the grasp was planned from, if saved) with every SQ of the scene
-    projected as surface dots and the chosen grasp (fingers, approach) drawn in."""
+    projected as surface dots and the chosen grasp (fingers, approach) drawn in; a push is an
+    orange arrow from where the fingertips start to where the drag ends."""
     plt = _plt()
     K, T_wc = cell.camera.K, cell.camera.T_world_camera
     fig, ax = plt.subplots(figsize=(7, 5.4))
@@ -105,6 +106,12 @@ def pick_figure(
         uf, ub = project(fingers, K, T_wc), project(back, K, T_wc)
         ax.plot(uf[:, 0], uf[:, 1], "-o", color="lime", lw=3, ms=6)
         ax.plot(ub[:, 0], ub[:, 1], "--", color="yellow", lw=2)
+    push = record.extra.get("push") if isinstance(record.extra, dict) else None
+    if push:  # a push: where the fingertips start and where the drag ends
+        a = np.asarray(push["start"], dtype=float)
+        b = a + float(push["distance"]) * np.asarray(push["direction"], dtype=float)
+        ua, ub = project(np.stack([a, b]), K, T_wc)
+        ax.annotate("", xy=ub, xytext=ua, arrowprops={"color": "orange", "lw": 3})
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     fig.tight_layout()

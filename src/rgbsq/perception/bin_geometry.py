@@ -52,7 +52,7 @@ class BinGeometry:
         points_bin: np.ndarray,
         floor_margin: float = 0.004,
         wall_margin: float = 0.004,
-        top_margin: float = 0.25,
+        top_margin: float = 0.10,
         rim_overhang: float = 0.05,
     ) -> np.ndarray:
         """Bool (N,) for points (N, 3) in the bin frame that may belong to an object in the bin.
@@ -60,7 +60,10 @@ class BinGeometry:
         A point counts when it is more than ``floor_margin`` above the floor and less than
         ``top_margin`` above the rim, and either more than ``wall_margin`` inside every wall
         or higher than ``wall_margin`` above the rim within ``rim_overhang`` of the inner
-        footprint (objects leaning over the rim) [m]. NaN points are outside.
+        footprint (objects leaning over the rim) [m]. NaN points are outside. ``top_margin``
+        is 10 cm: higher points are not bin contents but e.g. the arm reaching over the bin's
+        corner (with 25 cm a segment fitted 0.32 m above the floor at the corner, where the
+        UR5e's upper arm passes in the transfer pose, was taken for an object and planned for).
         """
         p = np.asarray(points_bin)
         lx, ly, h = (float(v) for v in self.inner_size)

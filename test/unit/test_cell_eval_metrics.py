@@ -64,3 +64,12 @@ def test_projection_of_camera_axis():
     uv = project(np.array([cell.camera.look_at, [0.4, -0.28, 0.9]]), K, T)
     assert np.allclose(uv[0], K[:2, 2])  # the look-at point is the principal point
     assert np.all(np.isnan(uv[1]))  # behind the camera
+
+
+def test_scene_share_follows_the_object_counts():
+    from rgbsq.evaluation.harness import scene_share
+
+    assert scene_share(300.0, [15, 10, 5]) == pytest.approx(150.0)
+    assert scene_share(300.0, [5, 10, 15]) == pytest.approx(50.0)
+    assert scene_share(100.0, [8]) == pytest.approx(100.0)
+    assert scene_share(-5.0, [8, 8]) == 0.0

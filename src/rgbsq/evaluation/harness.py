@@ -39,7 +39,8 @@ class EvalOptions:
     objects: builtin | random_urdfs | a folder; min/max_objects: objects per scene (inclusive);
     depth_noise: ideal | tof | mono; masks: geometric | ground_truth | sam2; planner: sq | obb |
     centroid; mode: graph | oracle | auto (graph when all its nodes are installed);
-    time_budget_s: wall time for all scenes (each scene gets an equal share of what is left);
+    time_budget_s: wall time for all scenes (each scene gets a share of what is left in
+    proportion to its object count, :func:`scene_share`);
     max_attempts: picks per scene; max_pushes: the controller's max_pushes_in_a_row (pushes
     when no grasp is left; 0 = never); snapshot: save the camera image of each round."""
 
@@ -118,6 +119,14 @@ def scene_plan(opts: EvalOptions) -> list[tuple[int, int]]:
     return [(opts.seed + k, int(n)) for k, n in enumerate(counts)]
 
 
+def scene_share(left_s: float, objects_left: list[int]) -> float:
+    """Wall time [s] for the next scene: what is left of the budget, split in proportion to the
+    object counts of the scenes still to run (``objects_left[0]`` is the next one), so that a
+    15-object scene gets more time than an 8-object one."""
+    total = sum(max(1, n) for n in objects_left)
+    return max(0.0, left_s) * max(1, objects_left[0]) / total
+
+
 def run_evaluation(
     opts: EvalOptions,
     out_dir: Path,
@@ -191,7 +200,7 @@ def run_evaluation(
             plan = scene_plan(opts)
             for k, (seed, n_objects) in enumerate(plan):
                 left = opts.time_budget_s - (time.monotonic() - started)
-                share = left / (len(plan) - k)
+                share = scene_share(left, [n for _, n in plan[k:]])
                 progress(
                     f"[eval] scene {k + 1}/{len(plan)}: seed {seed}, {n_objects} objects, "
                     f"up to {share:.0f} s"

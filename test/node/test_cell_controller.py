@@ -73,12 +73,9 @@ def _standin(graph, **parameters):
     )
 
 
-@pytest.mark.slow
-def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path):
-    log = tmp_path / "picks.jsonl"
-    _bridge(node_graph)
-    _standin(node_graph)
-    controller = node_graph.start(
+def _controller(graph, log: Path, **parameters):
+    """cell_controller running one run on its own, logging to ``log``."""
+    return graph.start(
         NodeSpec(
             "rgbsq_grasping",
             "cell_controller",
@@ -87,13 +84,25 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
                 "autostart": True,
                 "exit_when_done": True,
                 "log_file": str(log),
-                "max_attempts": 6,
-                "max_rounds": 14,
-                "max_consecutive_failures": 5,
                 "plan_timeout_s": 20.0,
-                "unavailable_timeout_s": 60.0,
+                **parameters,
             },
         )
+    )
+
+
+@pytest.mark.slow
+def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path):
+    log = tmp_path / "picks.jsonl"
+    _bridge(node_graph)
+    _standin(node_graph)
+    controller = _controller(
+        node_graph,
+        log,
+        max_attempts=6,
+        max_rounds=14,
+        max_consecutive_failures=5,
+        unavailable_timeout_s=60.0,
     )
     # the first pick lands, then the planner dies and comes back
     assert wait_until(lambda: any(r["outcome"] == "success" for r in _records(log)), 120.0), (
@@ -135,21 +144,7 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     log = tmp_path / "picks.jsonl"
     _bridge(node_graph, n_objects=10)
     _standin(node_graph, no_grasps=True)
-    controller = node_graph.start(
-        NodeSpec(
-            "rgbsq_grasping",
-            "cell_controller",
-            str(ROOT / "params" / "cell_controller.yaml"),
-            {
-                "autostart": True,
-                "exit_when_done": True,
-                "log_file": str(log),
-                "max_consecutive_failures": 4,
-                "max_pushes_in_a_row": 2,
-                "plan_timeout_s": 20.0,
-            },
-        )
-    )
+    controller = _controller(node_graph, log, max_consecutive_failures=4, max_pushes_in_a_row=2)
     assert wait_until(lambda: not controller.alive, 240.0), controller.log_tail()
     assert controller.process.returncode == 0, controller.log_tail()
     records = _records(log)

@@ -52,7 +52,12 @@ def _bench(args: argparse.Namespace) -> int:
     from rgbsq.sim.bench import run_sim_bench
 
     seeds = tuple(range(args.seed, args.seed + args.n_seeds))
-    result = run_sim_bench(n_objects=args.objects, seeds=seeds, robot=args.robot)
+    result = run_sim_bench(
+        n_objects=args.objects,
+        seeds=seeds,
+        robot=args.robot,
+        solver_iterations=args.solver_iterations,
+    )
     if args.json:
         print(json.dumps(result))
     else:
@@ -82,4 +87,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--seed", type=int, default=0, help="first scene seed")
     b.add_argument("--n-seeds", type=int, default=5, help="scenes measured (median)")
     b.add_argument("--robot", default="auto", choices=["auto", "on", "off"])
+    b.add_argument(
+        "--solver-iterations", type=int, default=None,
+        help="override CellConfig.solver_iterations (to compare settings)",
+    )  # fmt: skip
     b.set_defaults(func=_bench)

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from rgbsq.errors import ConfigError
-from rgbsq.grasping.config import GraspPlannerConfig
+from rgbsq.grasping.config import GraspPlannerConfig, _check_range
 from rgbsq.grasping.planner import build_scene
 from rgbsq.grasping.types import BinGeometry, SceneObject
 
@@ -56,16 +56,13 @@ class PushConfig:
     n_surface_samples: int = 600
 
     def __post_init__(self) -> None:
-        checks = {
-            "wall_gap": (0.0, 0.2),
-            "distance": (0.005, 0.3),
-            "press_depth": (0.0, 0.03),
-            "floor_clearance": (0.0, 0.05),
-        }
-        for name, (lo, hi) in checks.items():
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not lo <= value <= hi:
-                raise ConfigError(f"PushConfig.{name} must be in [{lo}, {hi}], got {value!r}")
+        for name, lo, hi in (
+            ("wall_gap", 0.0, 0.2),
+            ("distance", 0.005, 0.3),
+            ("press_depth", 0.0, 0.03),
+            ("floor_clearance", 0.0, 0.05),
+        ):
+            _check_range(self, name, lo, hi)
         fr = tuple(self.contact_fractions)
         if not fr or not all(isinstance(f, int | float) and 0.0 <= f <= 1.0 for f in fr):
             raise ConfigError(f"PushConfig.contact_fractions must lie in [0, 1], got {fr}")

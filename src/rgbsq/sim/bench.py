@@ -41,20 +41,25 @@ def measure_render(cell, n_frames: int = 15) -> tuple[float, float]:
 
 
 def run_sim_bench(
-    n_objects: int = 15, seeds: tuple[int, ...] = (0, 1, 2, 3, 4), robot: str = "auto"
+    n_objects: int = 15,
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4),
+    robot: str = "auto",
+    solver_iterations: int | None = None,
 ) -> dict[str, Any]:
     """All ``rgbsq bench sim`` numbers as one JSON-friendly dict.
 
     Physics is measured right after :meth:`Cell.reset_scene` for each seed (median over
     seeds): a pile that came to rest is asleep then (cheap), one with creeping contacts is not.
     ``*_awake`` repeats the measurement with sleeping disabled (every object simulated).
+    solver_iterations: overrides the cell's default (to compare settings).
     """
     from rgbsq.sim.cell import Cell
     from rgbsq.sim.config import CellConfig
 
     out: dict[str, Any] = {"n_objects": n_objects, "seeds": list(seeds)}
     per_seed = []
-    with Cell(CellConfig(robot=robot)) as cell:
+    overrides = {} if solver_iterations is None else {"solver_iterations": solver_iterations}
+    with Cell(CellConfig(robot=robot, **overrides)) as cell:
         for seed in seeds:
             scene = cell.reset_scene(seed, "builtin", n_objects)
             asleep = measure_physics(cell, 240, 3)

@@ -9,6 +9,7 @@ pytest.importorskip("pybullet")
 from rgbsq.cell import PickConfig
 from rgbsq.cell.oracle import make_planner
 from rgbsq.evaluation.inprocess import PickPhysicsOptions, run_scene
+from rgbsq.evaluation.rounds import OracleRounds
 
 
 @pytest.mark.slow
@@ -19,7 +20,8 @@ def test_oracle_picks_in_a_small_scene_succeed():
     opts = PickPhysicsOptions(scenes=1, max_attempts=3, max_consecutive_failures=1)
     planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))
     with SimSession(SimSessionConfig()) as session:
-        result = run_scene(session, seed=3, n_objects=4, planner=planner, opts=opts, cfg=cfg)
+        rounds = OracleRounds(planner)
+        result = run_scene(session, seed=3, n_objects=4, rounds=rounds, opts=opts, cfg=cfg)
         # no constraint ever attaches an object to the robot: grasps hold by contact only
         assert session.cell.p.getNumConstraints(physicsClientId=session.cell.client) == 1
     assert result.attempts == 3, result
@@ -28,3 +30,46 @@ def test_oracle_picks_in_a_small_scene_succeed():
     assert result.placed == 3
     for pick in result.picks:
         assert pick.gap_after_close is not None and pick.gap_after_close > cfg.min_held_gap
+
+
+def test_majority_truth_names_the_object_covering_most_of_each_mask():
+    import numpy as np
+
+    from rgbsq.evaluation.rounds import majority_truth
+
+    truth = np.zeros((4, 6), dtype=np.int32)
+    truth[:, :3], truth[:, 3:] = 7, 9
+    mask = np.zeros_like(truth)
+    mask[:, 1:4] = 1  # 8 pixels of object 7, 4 of object 9
+    mask[0, 5] = 2  # only object 9
+    mask[3, 0] = 3
+    truth[3, 0] = 0  # a mask on background only
+    assert majority_truth(mask, truth) == {1: 7, 2: 9, 3: 0}
+
+
+@pytest.mark.slow
+def test_pipeline_rounds_plan_on_fitted_sqs_and_score_the_grasped_fit():
+    import numpy as np
+
+    from rgbsq.bridge import SimSession, SimSessionConfig
+    from rgbsq.evaluation.rounds import PipelineRounds
+
+    cfg = PickConfig()
+    opts = PickPhysicsOptions(scenes=1, max_attempts=2, perception="pipeline")
+    planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))
+    with SimSession(SimSessionConfig()) as session:
+        rounds = PipelineRounds(planner, session.config.cell)
+        session.reset_scene(3, "builtin", 4)
+        truth = {i: sq for (i, _n, _T, sq, src, _t) in session.object_states() if src}
+        first = rounds(session, session.arm_positions())
+        # four separate objects: each is seen once and its fit lies on it
+        assert sorted(first.truth_of.values()) == sorted(truth), first.truth_of
+        for obj in first.objects:
+            centre_error = obj.sq.translation - truth[first.truth_of[obj.instance_id]].translation
+            assert np.linalg.norm(centre_error) < 0.02, (obj.instance_id, centre_error)
+        assert first.result.best is not None and first.timings_s["fitting"] > 0.0
+        result = run_scene(session, seed=3, n_objects=4, rounds=rounds, opts=opts, cfg=cfg)
+    assert result.attempts == 2 and result.successes >= 1, result
+    for pick in result.picks:
+        assert pick.instance in truth and pick.fit is not None, pick
+        assert pick.fit["mte_mm"] < 20.0, pick.fit

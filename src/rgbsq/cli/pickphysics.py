@@ -1,4 +1,5 @@
-"""`rgbsq eval pick-physics --json`: ROS-free oracle picks in PyBullet (GSR, clearance)."""
+"""`rgbsq eval pick-physics --json`: ROS-free picks in PyBullet (GSR, clearance), planned on the
+true SQs (oracle) or on the SQs of the in-process pipeline."""
 
 from __future__ import annotations
 
@@ -18,6 +19,10 @@ def _run(args) -> int:
         planner=args.planner,
         max_attempts=args.max_attempts,
         max_pushes_in_a_row=args.max_pushes,
+        perception=args.perception,
+        depth_noise=args.depth_noise,
+        masks=args.masks,
+        fit_method=args.fit_method,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -37,7 +42,8 @@ def register(sub) -> None:
     from rgbsq.cli import eval_subparsers
 
     p = eval_subparsers().add_parser(
-        "pick-physics", help="oracle-planned picks in the PyBullet cell, no ROS (GSR, clearance)"
+        "pick-physics",
+        help="picks in the PyBullet cell without ROS, planned on the true SQs or the pipeline's",
     )
     p.add_argument("--scenes", type=int, default=8)
     p.add_argument("--seed", type=int, default=0, help="seed of the first scene")
@@ -50,6 +56,13 @@ def register(sub) -> None:
         "--max-pushes", type=int, default=2,
         help="wall pushes in a row when no grasp is left (0 = never push)",
     )  # fmt: skip
+    p.add_argument(
+        "--perception", choices=("oracle", "pipeline"), default="oracle",
+        help="plan on the true SQs (oracle) or on the SQs the pipeline fits to the camera frame",
+    )  # fmt: skip
+    p.add_argument("--depth-noise", choices=("ideal", "tof", "mono"), default="ideal")
+    p.add_argument("--masks", choices=("geometric", "ground_truth"), default="geometric")
+    p.add_argument("--fit-method", default="full", help="pipeline mode: the fitting method")
     p.add_argument("--quiet", action="store_true", help="no per-pick lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)

@@ -35,7 +35,11 @@ class PickPhysicsOptions:
     observed_clouds: give the planner the clouds the camera sees (ideal depth, true
     segmentation) besides the true SQs, so it sees what one SQ per object leaves out;
     max_pushes_in_a_row: when no grasp is left, up to this many wall pushes
-    (:mod:`rgbsq.grasping.push`) in a row before the scene stops (0 = never push)."""
+    (:mod:`rgbsq.grasping.push`) in a row before the scene stops (0 = never push);
+    perception: ``oracle`` (plan on the true SQs) or ``pipeline`` (plan on the SQs the RGB-SQ
+    pipeline fits, :class:`rgbsq.evaluation.rounds.PipelineRounds`); depth_noise: the bridge's
+    noise model (``ideal`` | ``tof`` | ``mono``); masks, fit_method: the pipeline's mask
+    backend and fitting method."""
 
     scenes: int = 8
     seed: int = 0
@@ -47,8 +51,18 @@ class PickPhysicsOptions:
     max_consecutive_failures: int = 4
     observed_clouds: bool = True
     max_pushes_in_a_row: int = 2
+    perception: str = "oracle"
+    depth_noise: str = "ideal"
+    masks: str = "geometric"
+    fit_method: str = "full"
 
     def __post_init__(self) -> None:
+        from rgbsq.evaluation.rounds import PERCEPTION_MODES
+
+        if self.perception not in PERCEPTION_MODES:
+            raise ConfigError(
+                f"perception must be one of {PERCEPTION_MODES}, got {self.perception!r}"
+            )
         if self.scenes < 1 or not 1 <= self.min_objects <= self.max_objects <= 40:
             raise ConfigError(
                 f"need scenes >= 1 and 1 <= min_objects <= max_objects <= 40, got "
@@ -66,7 +80,10 @@ class PickPhysicsOptions:
 class PickAttempt:
     """One executed pick: target instance and name, grasp width [m], top-down score, outcome
     ("success" | "failed"), failing step and reason, gap after closing [m], robot links in
-    contact when it failed ((link, body) pairs), robot seconds of motion."""
+    contact when it failed ((link, body) pairs), robot seconds of motion; fit: the grasped
+    SQ's errors against the object's true SQ (pipeline rounds only); timings_s: wall seconds of
+    the round's perception, fitting and planning. instance is the true object's id (0 when the
+    planned instance covers no true object)."""
 
     instance: int
     name: str
@@ -78,6 +95,8 @@ class PickAttempt:
     gap_after_close: float | None = None
     contacts: tuple[tuple[str, str], ...] = ()
     motion_s: float = 0.0
+    fit: dict[str, float] | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -200,21 +219,15 @@ def _recover(session, cfg: PickConfig) -> None:
             session._hold_q = np.array(cfg.home)
 
 
-def _push_once(session, gt, clouds, q, cfg: PickConfig) -> dict | None:
-    """Plan and run the first reachable wall push on the true SQs; its summary, or None."""
-    from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
+def _push_once(session, objects, q, cfg: PickConfig) -> dict | None:
+    """Plan and run the first reachable wall push on the round's scene ``objects``; its
+    summary, or None."""
+    from rgbsq.cell.oracle import source_bin_geometry
     from rgbsq.cell.push_motion import plan_push_motion
-    from rgbsq.grasping import SceneObject
     from rgbsq.grasping.push import push_candidates, push_summary
 
     cell = session.config.cell
-    camera = np.asarray(cell.camera.position, dtype=float)
-    clouds = clouds or {}
-    objects = [
-        SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
-        for i, sq in gt.items()
-    ]
-    for push in push_candidates(objects, source_bin_geometry(cell)):
+    for push in push_candidates(list(objects), source_bin_geometry(cell)):
         try:
             plan = plan_push_motion(push, q, cell, cfg)
         except UnreachableGraspError:
@@ -230,13 +243,15 @@ def run_scene(
     session,
     seed: int,
     n_objects: int,
-    planner,
+    rounds: Callable,
     opts: PickPhysicsOptions,
     cfg: PickConfig,
     log: Callable[[str], None] | None = None,
 ) -> SceneResult:
-    """Clear one seeded scene with oracle-planned picks; figures in a :class:`SceneResult`."""
-    from rgbsq.cell.oracle import clouds_from_depth, plan_on_ground_truth
+    """Clear one seeded scene, each round planned by ``rounds`` (an
+    :class:`rgbsq.evaluation.rounds.OracleRounds` or ``PipelineRounds``); a
+    :class:`SceneResult`."""
+    from rgbsq.evaluation.rounds import score_fit
 
     t0 = time.perf_counter()
     session.reset_scene(seed, opts.objects, n_objects)
@@ -253,13 +268,8 @@ def run_scene(
             stop = "bin clear"
             break
         q = session.arm_positions()
-        clouds = None
-        if opts.observed_clouds:
-            frame = session.capture()
-            clouds = clouds_from_depth(
-                frame.depth, frame.segmentation, frame.K, frame.T_world_camera
-            )
-        result = plan_on_ground_truth(gt, session.config.cell, q, planner, clouds=clouds)
+        round_plan = rounds(session, q)
+        result = round_plan.result
         plan, chosen = None, None
         for c in result.ranked:
             try:
@@ -270,29 +280,30 @@ def run_scene(
                 continue
         if plan is None:
             if pushes_in_a_row < opts.max_pushes_in_a_row:
-                push = _push_once(session, gt, clouds, q, cfg)
+                push = _push_once(session, round_plan.objects, q, cfg)
                 if push is not None:
+                    true_id = round_plan.truth_of.get(int(push["instance"]), 0)
+                    push["true_instance"] = true_id
                     pushes.append(push)
                     pushes_in_a_row += 1
                     if log is not None:
-                        log(f"  seed {seed} push: {names.get(push['instance'])} {push}")
+                        log(f"  seed {seed} push: {names.get(true_id)} {push}")
                     continue
             stop = "no grasp" if not result.ranked else "all grasps unreachable"
             rejections = {k: v for k, v in result.rejections.items() if v}
             break
         pushes_in_a_row = 0
+        true_id = round_plan.truth_of.get(int(chosen.instance_id), 0)
         before = _counts(session)[1]
         outcome, step, reason, gap = execute_plan(session, plan, cfg)
-        contacts = (
-            _robot_contacts(session, int(chosen.instance_id)) if outcome != "success" else ()
-        )
+        contacts = _robot_contacts(session, true_id) if outcome != "success" else ()
         if outcome == "success" and _counts(session)[1] <= before:
             outcome, step, reason = "failed", "place", "no new object in the target bin"
         if outcome != "success":
             _recover(session, cfg)
         attempt = PickAttempt(
-            int(chosen.instance_id),
-            names[chosen.instance_id],
+            true_id,
+            names.get(true_id, "no true object"),
             float(chosen.width),
             float(chosen.top_down),
             outcome,
@@ -301,12 +312,20 @@ def run_scene(
             gap,
             contacts,
             plan.motion_s,
+            score_fit(round_plan, int(chosen.instance_id), gt),
+            round_plan.timings_s,
         )
         picks.append(attempt)
         if log is not None:
+            fit = attempt.fit
+            fit_text = (
+                f" fit mRE {fit['mre_deg']:.1f} mTE {fit['mte_mm']:.1f} mCD {fit['mcd_mm2']:.0f}"
+                if fit
+                else ""
+            )
             log(
                 f"  seed {seed} pick {len(picks)}: {attempt.name} w={attempt.width * 1e3:.0f}mm "
-                f"{outcome} {step} {reason} {contacts}"
+                f"{outcome} {step} {reason} {contacts}{fit_text}"
             )
         failures = 0 if outcome == "success" else failures + 1
         if failures >= opts.max_consecutive_failures:
@@ -337,13 +356,18 @@ def run_pick_physics(
     """All scenes of ``opts``: per-scene dicts and the totals (GSR, clearance)."""
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner
+    from rgbsq.evaluation.rounds import OracleRounds, PipelineRounds
 
     cfg = cfg or PickConfig()
     planner = make_planner(opts.planner, cfg.standoff, min(cfg.lift, 0.10))
     scenes = []
-    with SimSession(SimSessionConfig()) as session:
+    with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
+        if opts.perception == "pipeline":
+            rounds = PipelineRounds(planner, session.config.cell, opts.masks, opts.fit_method)
+        else:
+            rounds = OracleRounds(planner, opts.observed_clouds)
         for seed, n in scene_plan(opts):
-            res = run_scene(session, seed, n, planner, opts, cfg, log)
+            res = run_scene(session, seed, n, rounds, opts, cfg, log)
             scenes.append(res)
             if log is not None:
                 log(
@@ -353,10 +377,14 @@ def run_pick_physics(
                 )
     attempts = sum(s.attempts for s in scenes)
     successes = sum(s.successes for s in scenes)
+    fits = [p.fit for s in scenes for p in s.picks if p.fit]
+    grasped_fit = {
+        k: float(np.mean([f[k] for f in fits])) if fits else None
+        for k in ("mre_deg", "mte_mm", "mcd_mm2")
+    }
     return {
-        "mode": "oracle (true SQs"
-        + (" + observed clouds)" if opts.observed_clouds else ")")
-        + ", in-process physics",
+        "mode": rounds.mode,
+        "options": asdict(opts),
         "planner": opts.planner,
         "scenes": [s.to_dict() for s in scenes],
         "attempts": attempts,
@@ -365,4 +393,5 @@ def run_pick_physics(
         "clearance": float(np.mean([s.clearance for s in scenes])),
         "placed": sum(s.placed for s in scenes),
         "objects": sum(s.n_objects for s in scenes),
+        "grasped_fit": {**grasped_fit, "n": len(fits)},
     }

@@ -1,0 +1,214 @@
+"""What ``rgbsq eval pick-physics`` plans each round on: the true SQs, or the RGB-SQ pipeline.
+
+Both are callables ``(session, q_seed) -> RoundPlan``:
+
+* :class:`OracleRounds` – the simulator's true SQs (and, by default, the clouds the camera
+  sees, back-projected through the true segmentation): an upper bound on what the planner
+  and the grasp physics allow.
+* :class:`PipelineRounds` – the graph's stages in one process, each the core object its node
+  wraps, with the nodes' default parameters (``params/``): the bridge's camera frame (with its
+  depth noise model) → :class:`rgbsq.perception.pipeline.PerceptionPipeline` (sensor depth,
+  ``geometric`` masks by default) → :class:`rgbsq.fitting.SceneFitter` →
+  :func:`rgbsq.grasping.scene_assembly.scene_objects_from_fits` → the planner core. No ROS and
+  one thread, so a run is reproducible and a failed pick can be traced to a fit; the graph's
+  transport and timing are left to ``rgbsq eval pick``.
+
+Each planned instance is matched to the true object whose pixels cover most of its mask, so
+picks are named and their fit is scored (mRE, mTE, mCD against that object's true SQ).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rgbsq.errors import InvalidInputError
+from rgbsq.grasping import GraspPlanner, PlanResult, SceneObject
+
+PERCEPTION_MODES = ("oracle", "pipeline")
+
+
+@dataclass(frozen=True)
+class RoundPlan:
+    """One planning round.
+
+    result: the planner's output; objects: the scene it planned on (for pushes);
+    truth_of: planned instance id -> id of the true object it shows (0 = none);
+    timings_s: seconds per stage (perception, fitting, planning).
+    """
+
+    result: PlanResult
+    objects: tuple[SceneObject, ...]
+    truth_of: dict[int, int]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+class OracleRounds:
+    """Plans on the true SQs of the source bin (see :mod:`rgbsq.cell.oracle`).
+
+    observed_clouds: give the planner the clouds the camera sees besides the true SQs.
+    """
+
+    label = "oracle (true SQs{clouds}), in-process physics"
+
+    def __init__(self, planner: GraspPlanner, observed_clouds: bool = True) -> None:
+        self.planner = planner
+        self.observed_clouds = observed_clouds
+
+    @property
+    def mode(self) -> str:
+        return self.label.format(clouds=" + observed clouds" if self.observed_clouds else "")
+
+    def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
+        from rgbsq.cell.oracle import clouds_from_depth, source_bin_geometry, visible_cloud
+
+        t0 = time.perf_counter()
+        gt = {i: sq for (i, _name, _T, sq, src, _tgt) in session.object_states() if src}
+        cell = session.config.cell
+        clouds: dict[int, np.ndarray] = {}
+        if self.observed_clouds:
+            frame = session.capture()
+            clouds = clouds_from_depth(
+                frame.depth, frame.segmentation, frame.K, frame.T_world_camera
+            )
+        camera = np.asarray(cell.camera.position, dtype=float)
+        objects = tuple(
+            SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
+            for i, sq in gt.items()
+        )
+        t1 = time.perf_counter()
+        result = self.planner.plan(
+            list(objects),
+            np.asarray(cell.T_world_base, dtype=float),
+            source_bin_geometry(cell),
+            q_seed=q_seed,
+        )
+        t2 = time.perf_counter()
+        return RoundPlan(
+            result,
+            objects,
+            {i: i for i in gt},
+            {"perception": t1 - t0, "fitting": 0.0, "planning": t2 - t1},
+        )
+
+
+def majority_truth(mask: np.ndarray, truth: np.ndarray) -> dict[int, int]:
+    """Instance id of ``mask`` -> the positive id of ``truth`` covering most of its pixels
+    (0 when none does). mask, truth: (H, W) int, 0 = background."""
+    mask, truth = np.asarray(mask), np.asarray(truth)
+    if mask.shape != truth.shape:
+        raise InvalidInputError(f"mask {mask.shape} and truth {truth.shape} differ in shape")
+    out = {}
+    for k in np.unique(mask[mask > 0]):
+        ids = truth[(mask == k) & (truth > 0)]
+        out[int(k)] = int(np.bincount(ids).argmax()) if ids.size else 0
+    return out
+
+
+class PipelineRounds:
+    """Plans on the SQs the RGB-SQ pipeline fits to the bridge's camera frame.
+
+    masks: mask backend (``geometric`` | ``ground_truth``; SAM 2 needs weights: use the graph);
+    fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; the rest as the nodes' defaults.
+    """
+
+    def __init__(
+        self,
+        planner: GraspPlanner,
+        cell,
+        masks: str = "geometric",
+        fit_method: str = "full",
+        min_points: int = 50,
+        max_extent_m: float = 0.6,
+        quality_scale_m: float = 0.005,
+    ) -> None:
+        from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
+        from rgbsq.perception.bin_geometry import BinGeometry
+        from rgbsq.perception.pipeline import PerceptionPipeline
+
+        if masks not in ("geometric", "ground_truth"):
+            raise InvalidInputError(
+                f"in-process masks must be geometric or ground_truth, got {masks!r}"
+            )
+        self.planner = planner
+        self.masks = masks
+        self.fit_method = fit_method
+        self.quality_scale_m = quality_scale_m
+        self.perception = PerceptionPipeline.from_names(
+            "sensor",
+            masks,
+            bin_geometry=BinGeometry(cell.source_bin.T_world_bin, cell.source_bin.inner_size),
+            min_points=min_points,
+            overlay=False,
+        )
+        self.fitter = SceneFitter(
+            FitterConfig(method=fit_method, min_points=min_points, max_extent=max_extent_m)
+        )
+        self.last_frame = None
+
+    @property
+    def mode(self) -> str:
+        return f"pipeline (sensor depth, {self.masks} masks, {self.fit_method} fit), in-process"
+
+    def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
+        from rgbsq.cell.oracle import source_bin_geometry
+        from rgbsq.geometry import transform_points
+        from rgbsq.grasping.scene_assembly import scene_objects_from_fits
+        from rgbsq.perception.camera import CameraIntrinsics
+
+        cell = session.config.cell
+        t0 = time.perf_counter()
+        frame = session.capture()
+        self.last_frame = frame
+        h, w = frame.depth.shape
+        K = np.asarray(frame.K, dtype=float)
+        intrinsics = CameraIntrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], w, h)
+        T_world_camera = np.asarray(frame.T_world_camera, dtype=float)
+        seen = self.perception.process(
+            frame.rgb, intrinsics, T_world_camera, frame.depth, frame.segmentation
+        )
+        camera = T_world_camera[:3, 3]
+        clouds = {
+            int(c.instance_id): transform_points(T_world_camera, c.points_camera.astype(float))
+            for c in seen.clouds
+        }
+        t1 = time.perf_counter()
+        fits = self.fitter.fit_instances([(i, pts, camera) for i, pts in clouds.items()])
+        fitted = [
+            (f.instance_id, f.superquadric, clouds[f.instance_id])
+            for f in fits
+            if f.superquadric is not None
+        ]
+        t2 = time.perf_counter()
+        objects = tuple(
+            scene_objects_from_fits(
+                fitted, camera_position=camera, quality_scale_m=self.quality_scale_m
+            )
+        )
+        result = self.planner.plan(
+            list(objects),
+            np.asarray(cell.T_world_base, dtype=float),
+            source_bin_geometry(cell),
+            q_seed=q_seed,
+        )
+        t3 = time.perf_counter()
+        return RoundPlan(
+            result,
+            objects,
+            majority_truth(seen.instance_mask, frame.segmentation),
+            {"perception": t1 - t0, "fitting": t2 - t1, "planning": t3 - t2},
+        )
+
+
+def score_fit(plan: RoundPlan, instance: int, truth_sqs: dict) -> dict[str, float] | None:
+    """mRE [deg], mTE [mm], mCD [mm²] of ``instance``'s SQ in ``plan`` against the true SQ of
+    the object it shows, or None when it shows none (or the plan is the oracle's)."""
+    from rgbsq.metrics import sq_errors
+
+    obj = next((o for o in plan.objects if o.instance_id == instance), None)
+    true_id = plan.truth_of.get(instance, 0)
+    if obj is None or true_id not in truth_sqs or obj.sq is truth_sqs[true_id]:
+        return None
+    return sq_errors(obj.sq, truth_sqs[true_id]).to_dict()

@@ -47,6 +47,13 @@ class BinGeometry:
         # three broadcast multiply-adds: no BLAS call (slow on NaN rows and on busy cores)
         return p[:, 0:1] * R[:, 0] + p[:, 1:2] * R[:, 1] + p[:, 2:3] * R[:, 2] + t
 
+    def over_footprint(self, points_bin: np.ndarray) -> np.ndarray:
+        """Bool (N,) for points (N, 3) in the bin frame whose (x, y) lies over the inner floor."""
+        p = np.asarray(points_bin)
+        lx, ly, _ = (float(v) for v in self.inner_size)
+        with np.errstate(invalid="ignore"):
+            return (np.abs(p[..., 0]) < lx / 2) & (np.abs(p[..., 1]) < ly / 2)
+
     def interior(
         self,
         points_bin: np.ndarray,

@@ -67,12 +67,17 @@ def extract_instance_clouds(
     stamp: Any = None,
     floor_margin: float = 0.004,
     wall_margin: float = 0.0,
+    min_footprint_fraction: float = 0.5,
 ) -> list[InstanceCloud]:
     """One :class:`InstanceCloud` per mask id with at least ``min_points`` usable points.
 
     Points with invalid depth are skipped; with ``bin_geometry`` and ``T_world_camera``, points
     within ``floor_margin`` of the bin floor or outside the walls (less ``wall_margin``) are
-    removed too. Sorted by instance id.
+    removed too, and so is an instance with less than ``min_footprint_fraction`` of its points
+    over the bin's inner floor: an object leaning over the rim still lies mostly over the
+    floor, while what is only seen above the rim outside it (the UR5e's shoulder and upper arm
+    beside the bin's corner while it places into the other bin) is not bin content and was
+    planned for as an object. Sorted by instance id.
 
     Args:
         depth: (H, W) float [m], NaN/<=0 invalid.
@@ -83,16 +88,21 @@ def extract_instance_clouds(
     ids = validate_instance_mask(instance_mask, intrinsics.shape)
     if min_points < 1:
         raise PerceptionInputError(f"min_points must be >= 1, got {min_points}")
+    if not 0.0 <= min_footprint_fraction <= 1.0:
+        raise PerceptionInputError(
+            f"min_footprint_fraction must be in [0, 1], got {min_footprint_fraction}"
+        )
     areas = np.bincount(ids.ravel())
     P = point_map(z, intrinsics).reshape(-1, 3)
     flat = ids.ravel()
     keep = (flat > 0) & np.isfinite(P[:, 2])
+    over_floor = np.ones(flat.shape, dtype=bool)
     if bin_geometry is not None and T_world_camera is not None:
         sel = np.flatnonzero(keep)
-        inside = bin_geometry.interior(
-            bin_geometry.to_bin(P[sel], T_world_camera), floor_margin, wall_margin
-        )
+        P_bin = bin_geometry.to_bin(P[sel], T_world_camera)
+        inside = bin_geometry.interior(P_bin, floor_margin, wall_margin)
         keep[sel[~inside]] = False
+        over_floor[sel] = bin_geometry.over_footprint(P_bin)
     idx = np.flatnonzero(keep)
     order = np.argsort(flat[idx], kind="stable")
     idx = idx[order]
@@ -101,6 +111,6 @@ def extract_instance_clouds(
     clouds = []
     for k in range(1, areas.size):
         lo, hi = bounds[k - 1], bounds[k]
-        if hi - lo >= min_points:
+        if hi - lo >= min_points and over_floor[idx[lo:hi]].mean() >= min_footprint_fraction:
             clouds.append(InstanceCloud(k, P[idx[lo:hi]], int(areas[k]), stamp))
     return clouds

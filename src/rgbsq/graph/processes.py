@@ -1,21 +1,42 @@
-"""Node processes started with ``ros2 run`` and stopped the way ros2 launch does (SIGINT first)."""
+"""Node processes started with ``ros2 run`` and stopped the way ros2 launch does (SIGINT first).
+
+While a :class:`NodeGraph` has nodes running, SIGTERM and SIGHUP of this process raise
+:class:`Terminated` (a ``KeyboardInterrupt``) in the main thread, so a CI timeout or a ``kill``
+unwinds through the same ``finally``/``with`` blocks as Ctrl-C and the nodes are stopped instead of
+being orphaned (each node runs in its own process group, so nothing else would stop them).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import shutil
 import signal
 import subprocess
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 from rgbsq.errors import ConfigError, RgbsqError
 
+TERM_WAIT_S = 3.0  # after SIGTERM, before SIGKILL [s]
+KILL_WAIT_S = 3.0  # after SIGKILL, before giving up on reaping [s]
+_POLL_S = 0.05
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
 
 class NodeProcessError(RgbsqError):
     """A node process failed to start, died, or did not stop in time."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (``signum``) reached this process while nodes ran: unwinds like Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"received {signal.Signals(signum).name}")
+        self.signum = signum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,30 +108,129 @@ class NodeProcess:
 
     def stop(self, timeout_s: float = 10.0) -> int:
         """SIGINT the process group, wait, then SIGTERM/SIGKILL; returns the exit code."""
+        key = self.spec.name or self.spec.executable
+        return stop_all({key: self}, timeout_s)[key]
+
+    def _signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.process.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def stop_all(nodes: Mapping[str, NodeProcess], timeout_s: float = 10.0) -> dict[str, int]:
+    """Stop several nodes together; returns each one's exit code (negative: killed by that signal).
+
+    All process groups get SIGINT at once and share one ``timeout_s`` deadline; those still running
+    then get SIGTERM (``TERM_WAIT_S``), then SIGKILL, so stopping takes at most about
+    ``timeout_s + TERM_WAIT_S + KILL_WAIT_S`` however many nodes there are. A SIGINT, SIGTERM or
+    SIGHUP reaching this process meanwhile ends the SIGINT wait early and is re-delivered once all
+    are stopped: a second Ctrl-C hurries the stop instead of breaking it off.
+    """
+    codes: dict[str, int] = {}
+    stuck: list[str] = []
+    with _deferred_signals() as received:
         try:
             for sig, wait_s in (
                 (signal.SIGINT, timeout_s),
-                (signal.SIGTERM, 3.0),
-                (signal.SIGKILL, 3.0),
+                (signal.SIGTERM, TERM_WAIT_S),
+                (signal.SIGKILL, KILL_WAIT_S),
             ):
-                if self.process.poll() is not None:
+                running = [n for n in nodes.values() if n.process.poll() is None]
+                if not running:
                     break
-                try:
-                    os.killpg(self.process.pid, sig)
-                except ProcessLookupError:
-                    break
-                try:
-                    self.process.wait(timeout=wait_s)
-                except subprocess.TimeoutExpired:
-                    continue
+                for node in running:
+                    node._signal_group(sig)
+                deadline = time.monotonic() + wait_s
+                while any(n.process.poll() is None for n in running):
+                    if time.monotonic() >= deadline or (sig == signal.SIGINT and received):
+                        break
+                    time.sleep(_POLL_S)
             # Children of the shim (the node itself) share the group; make sure none is left.
-            try:
-                os.killpg(self.process.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-            return self.process.wait(timeout=3.0)
+            for node in nodes.values():
+                node._signal_group(signal.SIGKILL)
+            deadline = time.monotonic() + KILL_WAIT_S
+            for key, node in nodes.items():
+                try:
+                    codes[key] = node.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    stuck.append(f"{key} (pid {node.process.pid})")
         finally:
-            self._log.close()
+            for node in nodes.values():
+                node._log.close()
+    if stuck:
+        raise NodeProcessError(f"nodes still not reaped after SIGKILL: {', '.join(stuck)}")
+    return codes
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@contextlib.contextmanager
+def _deferred_signals() -> Iterator[list[int]]:
+    """Inside, SIGINT/SIGTERM/SIGHUP are only recorded (yielded list); on leaving, the handlers
+    come back and each recorded signal is re-delivered once. Main thread only (elsewhere a no-op);
+    an ignored signal stays ignored."""
+    received: list[int] = []
+    previous: dict[int, Callable | int] = {}
+    if _in_main_thread():
+        for sig in _STOP_SIGNALS:
+            if signal.getsignal(sig) not in (signal.SIG_IGN, None):
+                previous[sig] = signal.signal(sig, lambda signum, _frame: received.append(signum))
+    try:
+        yield received
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(received):
+            signal.raise_signal(sig)
+
+
+class _TerminationAsInterrupt:
+    """SIGTERM/SIGHUP -> :class:`Terminated` while at least one holder (a graph with nodes) holds
+    it. Installed only in the main thread and only over the default action: an ignored signal
+    (``nohup``) or somebody's own handler is left alone; the default comes back when the last
+    holder releases."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._holders = 0
+        self._installed: set[int] = set()
+
+    def hold(self) -> bool:
+        """Returns whether held (False outside the main thread: nothing installed)."""
+        if not _in_main_thread():
+            return False
+        with self._lock:
+            if self._holders == 0:
+                for sig in (signal.SIGTERM, signal.SIGHUP):
+                    if signal.getsignal(sig) == signal.SIG_DFL:
+                        signal.signal(sig, self._handler)
+                        self._installed.add(sig)
+            self._holders += 1
+        return True
+
+    def release(self) -> None:
+        with self._lock:
+            self._holders -= 1
+            if self._holders == 0 and _in_main_thread():
+                self._restore()  # elsewhere the handler restores itself when next called
+
+    def _restore(self) -> None:
+        for sig in self._installed:
+            if signal.getsignal(sig) == self._handler:  # replaced since by someone else: theirs
+                signal.signal(sig, signal.SIG_DFL)
+        self._installed.clear()
+
+    def _handler(self, signum: int, _frame: object) -> None:
+        if self._holders > 0:
+            raise Terminated(signum)
+        self._restore()  # stale (released off the main thread): act as the default would
+        signal.raise_signal(signum)
+
+
+_TERMINATION = _TerminationAsInterrupt()
 
 
 class NodeGraph:
@@ -120,14 +240,26 @@ class NodeGraph:
         self.env = dict(env)
         self.log_dir = Path(log_dir)
         self.nodes: dict[str, NodeProcess] = {}
+        self._holds_termination = False
 
     def start(self, spec: NodeSpec) -> NodeProcess:
         key = spec.name or spec.executable
         if key in self.nodes and self.nodes[key].alive:
             raise NodeProcessError(f"node {key} is already running")
-        node = NodeProcess(spec, self.env, self.log_dir)
-        self.nodes[key] = node
+        if not self._holds_termination:
+            self._holds_termination = _TERMINATION.hold()
+        try:
+            with _deferred_signals():  # no interrupt between the fork and the bookkeeping
+                node = NodeProcess(spec, self.env, self.log_dir)
+                self.nodes[key] = node
+        finally:
+            self._release_if_idle()
         return node
+
+    def _release_if_idle(self) -> None:
+        if self._holds_termination and not self.nodes:
+            self._holds_termination = False
+            _TERMINATION.release()
 
     def check_alive(self) -> None:
         """Raise NodeProcessError naming any node that has exited, with its log tail."""
@@ -138,13 +270,17 @@ class NodeGraph:
                 )
 
     def stop(self, names: Sequence[str] | None = None, timeout_s: float = 10.0) -> dict[str, int]:
-        """Stop the named nodes (default: all, in reverse start order); returns exit codes."""
+        """Stop the named nodes (default: all) together, see :func:`stop_all`: SIGINT to all,
+        one shared ``timeout_s`` wait, then SIGTERM/SIGKILL; returns exit codes (reverse start
+        order)."""
         keys = list(self.nodes) if names is None else list(names)
-        codes = {}
-        for key in reversed(keys):
-            node = self.nodes.pop(key)
-            codes[key] = node.stop(timeout_s)
-        return codes
+        stopping = {key: self.nodes[key] for key in reversed(keys)}  # KeyError before any stop
+        for key in stopping:
+            del self.nodes[key]
+        try:
+            return stop_all(stopping, timeout_s)
+        finally:
+            self._release_if_idle()
 
     def __enter__(self) -> NodeGraph:
         return self

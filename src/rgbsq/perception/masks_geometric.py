@@ -32,7 +32,14 @@ class GeometricMaskConfig:
     Attributes:
         floor_margin, wall_margin: pixels nearer the bin floor / a wall are dropped [m].
         depth_jump_abs, depth_jump_rel: a neighbour depth step above
-            ``max(abs, rel * depth)`` is a boundary [m, fraction].
+            ``max(abs, rel * depth)`` is a boundary [m, fraction] ...
+        jump_ratio: ... when it is also more than this many times each of the two steps
+            beside it along the same image line. A steep but continuous surface (the side of an
+            upright can or cup seen from 0.6 m: about 4 mm per pixel) changes depth in similar
+            steps and stays one piece with the top it belongs to; an occluding edge is one
+            step far larger than its neighbours. 0 = every large step is a boundary (before
+            this rule, the sides of upright cans and cups were all boundary and dropped, so
+            they were fitted as flat discs and grasped at the rim).
         concave_angle_deg: normal change above which a concave crease is a boundary [deg].
         normal_step_px: pixel distance of the differences the normals are computed from.
         smooth_sigma_px: Gaussian smoothing of the depth used for normals [px].
@@ -50,6 +57,7 @@ class GeometricMaskConfig:
     wall_margin: float = 0.006
     depth_jump_abs: float = 0.004
     depth_jump_rel: float = 0.006
+    jump_ratio: float = 2.0
     concave_angle_deg: float = 20.0
     normal_step_px: int = 2
     smooth_sigma_px: float = 1.0
@@ -67,6 +75,8 @@ class GeometricMaskConfig:
             raise ConfigError(f"median_px must be 0, 3 or 5, got {self.median_px}")
         if self.depth_jump_abs <= 0 or self.grow_depth_tol <= 0:
             raise ConfigError("depth_jump_abs and grow_depth_tol must be > 0 m")
+        if not 0.0 <= self.jump_ratio <= 100.0:
+            raise ConfigError(f"jump_ratio must be in [0, 100], got {self.jump_ratio}")
 
     @classmethod
     def for_noisy_depth(cls) -> GeometricMaskConfig:
@@ -89,6 +99,22 @@ def _mark_pairs(edge: np.ndarray, pair: np.ndarray, axis: int, step: int) -> Non
     else:
         edge[:-step, :] |= pair
         edge[step:, :] |= pair
+
+
+def _depth_jumps(step: np.ndarray, thr: np.ndarray, axis: int, ratio: float) -> np.ndarray:
+    """Bool, shaped like ``step``: neighbour depth steps (along ``axis``) above ``thr`` [m] and
+    more than ``ratio`` times both steps beside them (NaN steps count as 0)."""
+    a = np.nan_to_num(np.abs(step), nan=0.0)
+    big = a > thr
+    if ratio <= 0:
+        return big
+    before = np.zeros_like(a)
+    after = np.zeros_like(a)
+    if axis == 1:
+        before[:, 1:], after[:, :-1] = a[:, :-1], a[:, 1:]
+    else:
+        before[1:, :], after[:-1, :] = a[:-1, :], a[1:, :]
+    return big & (a > ratio * np.maximum(before, after))
 
 
 def _smooth_depth(z: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray:
@@ -132,8 +158,9 @@ def boundary_map(
     edge = np.zeros((H, W), dtype=bool)
     thr = np.maximum(cfg.depth_jump_abs, cfg.depth_jump_rel * np.nan_to_num(z, nan=0.0))
     with np.errstate(invalid="ignore"):
-        _mark_pairs(edge, np.abs(z[:, 1:] - z[:, :-1]) > thr[:, 1:], 1, 1)
-        _mark_pairs(edge, np.abs(z[1:, :] - z[:-1, :]) > thr[1:, :], 0, 1)
+        r = cfg.jump_ratio
+        _mark_pairs(edge, _depth_jumps(z[:, 1:] - z[:, :-1], thr[:, 1:], 1, r), 1, 1)
+        _mark_pairs(edge, _depth_jumps(z[1:, :] - z[:-1, :], thr[1:, :], 0, r), 0, 1)
     zs = _smooth_depth(z, valid, cfg.smooth_sigma_px)
     P = point_map(zs, intrinsics)
     X = np.moveaxis(P, -1, 0)

@@ -81,6 +81,21 @@ def clouds_from_depth(
     return out
 
 
+def ground_truth_objects(
+    gt: Mapping[int, Superquadric],
+    cell: CellConfig,
+    clouds: Mapping[int, np.ndarray] | None = None,
+) -> list[SceneObject]:
+    """The planner's scene of true SQs: each with its observed cloud from ``clouds`` when
+    given, else the camera-facing half of its surface (:func:`visible_cloud`)."""
+    camera = np.asarray(cell.camera.position, dtype=float)
+    clouds = clouds or {}
+    return [
+        SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
+        for i, sq in gt.items()
+    ]
+
+
 def plan_on_ground_truth(
     gt: Mapping[int, Superquadric],
     cell: CellConfig,
@@ -94,14 +109,8 @@ def plan_on_ground_truth(
     clouds: instance id -> observed points (N, 3) in the world [m] (e.g. from
     :func:`clouds_from_depth`); instances without one get the camera-facing half of their SQ.
     """
-    camera = np.asarray(cell.camera.position, dtype=float)
-    clouds = clouds or {}
-    objects = [
-        SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
-        for i, sq in gt.items()
-    ]
     return planner.plan(
-        objects,
+        ground_truth_objects(gt, cell, clouds),
         np.asarray(cell.T_world_base, dtype=float),
         source_bin_geometry(cell),
         q_seed=q_seed,

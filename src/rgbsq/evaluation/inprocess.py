@@ -1,7 +1,7 @@
 """ROS-free pick evaluation in the PyBullet cell (grasp physics of the planned picks).
 
-Per seeded scene: :class:`rgbsq.bridge.SimSession` → plan on the true SQs
-(:func:`rgbsq.cell.oracle.plan_on_ground_truth`; later the real pipeline replaces it) →
+Per seeded scene: :class:`rgbsq.bridge.SimSession` → plan each round on the true SQs or on
+the SQs the in-process pipeline fits (:mod:`rgbsq.evaluation.rounds`) →
 :func:`rgbsq.cell.sequence.plan_pick` on the first reachable candidate → execute every step
 through ``SimSession.execute_trajectory`` / ``command_gripper`` (the same calls the bridge's
 action servers make). A pick succeeds when the target bin holds one more object than before.

@@ -62,7 +62,7 @@ class OracleRounds:
         return self.label.format(clouds=" + observed clouds" if self.observed_clouds else "")
 
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
-        from rgbsq.cell.oracle import clouds_from_depth, source_bin_geometry, visible_cloud
+        from rgbsq.cell.oracle import clouds_from_depth, ground_truth_objects, source_bin_geometry
 
         t0 = time.perf_counter()
         gt = {i: sq for (i, _name, _T, sq, src, _tgt) in session.object_states() if src}
@@ -73,11 +73,7 @@ class OracleRounds:
             clouds = clouds_from_depth(
                 frame.depth, frame.segmentation, frame.K, frame.T_world_camera
             )
-        camera = np.asarray(cell.camera.position, dtype=float)
-        objects = tuple(
-            SceneObject(int(i), sq, clouds[i] if i in clouds else visible_cloud(sq, camera))
-            for i, sq in gt.items()
-        )
+        objects = tuple(ground_truth_objects(gt, cell, clouds))
         t1 = time.perf_counter()
         result = self.planner.plan(
             list(objects),

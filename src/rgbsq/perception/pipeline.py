@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -12,9 +13,19 @@ from rgbsq.perception.bin_geometry import BinGeometry
 from rgbsq.perception.camera import CameraIntrinsics
 from rgbsq.perception.clouds import InstanceCloud, extract_instance_clouds
 from rgbsq.perception.depth import DepthBackend, make_depth_backend
+from rgbsq.perception.depth_alignment import (
+    AlignmentConfig,
+    DepthAlignment,
+    DepthAlignmentError,
+    align_depth_to_bin,
+)
+from rgbsq.perception.errors import PerceptionInputError
 from rgbsq.perception.images import validate_rgb
 from rgbsq.perception.masks import MaskBackend, make_mask_backend
 from rgbsq.perception.overlay import mask_overlay
+
+DEPTH_ALIGNMENTS = ("none", "bin")
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,8 +37,12 @@ class PerceptionResult:
         instance_mask: (H, W) int32 instance ids, 0 = background.
         clouds: one InstanceCloud per instance with enough points (ids match the mask).
         overlay: (H, W, 3) uint8 RGB debug picture (empty (0, 0, 3) when disabled).
-        timings_s: stage name -> wall time [s] ("depth", "masks", "clouds", "overlay").
+        timings_s: stage name -> wall time [s] ("depth", "depth_alignment" when enabled,
+            "masks", "clouds", "overlay").
         stamp: the frame's stamp, passed through.
+        alignment: the depth alignment's fit (None when disabled or refused).
+        alignment_warning: why the alignment was refused ('' otherwise); the unaligned
+            depth is used then.
     """
 
     depth: np.ndarray
@@ -36,6 +51,8 @@ class PerceptionResult:
     overlay: np.ndarray
     timings_s: dict[str, float] = field(default_factory=dict)
     stamp: Any = None
+    alignment: DepthAlignment | None = None
+    alignment_warning: str = ""
 
 
 class PerceptionPipeline:
@@ -47,6 +64,13 @@ class PerceptionPipeline:
         bin_geometry: the bin, for floor and wall removal (recommended).
         min_points: instances with fewer usable points get no cloud.
         overlay: whether to draw the debug overlay.
+        depth_alignment: "none" | "bin": fit the depth to the bin's floor, walls and rim and
+            the table around it (:func:`rgbsq.perception.depth_alignment.align_depth_to_bin`;
+            for monocular estimates). Needs bin_geometry and T_world_camera in
+            :meth:`process`; a refused fit logs a warning and keeps the unaligned depth.
+        table_z: world z of the table top around the bin [m] (the world frame sits on the
+            table top); None: align to the bin alone.
+        alignment_config: settings of the alignment fit.
     """
 
     def __init__(
@@ -56,7 +80,19 @@ class PerceptionPipeline:
         bin_geometry: BinGeometry | None = None,
         min_points: int = 50,
         overlay: bool = True,
+        depth_alignment: str = "none",
+        table_z: float | None = 0.0,
+        alignment_config: AlignmentConfig | None = None,
     ) -> None:
+        if depth_alignment not in DEPTH_ALIGNMENTS:
+            raise PerceptionInputError(
+                f"depth_alignment must be one of {DEPTH_ALIGNMENTS}, got {depth_alignment!r}"
+            )
+        if depth_alignment == "bin" and bin_geometry is None:
+            raise PerceptionInputError("depth_alignment 'bin' needs bin_geometry")
+        self.depth_alignment = depth_alignment
+        self.table_z = table_z
+        self.alignment_config = alignment_config or AlignmentConfig()
         self.depth_backend = depth_backend
         self.mask_backend = mask_backend
         self.bin_geometry = bin_geometry
@@ -101,6 +137,25 @@ class PerceptionPipeline:
         t0 = time.perf_counter()
         depth = self.depth_backend.estimate(rgb, intrinsics, sensor_depth)
         t1 = time.perf_counter()
+        alignment, warning, t_align = None, "", {}
+        if self.depth_alignment == "bin":
+            if T_world_camera is None:
+                raise PerceptionInputError("depth_alignment 'bin' needs T_world_camera")
+            try:
+                alignment = align_depth_to_bin(
+                    depth,
+                    intrinsics,
+                    T_world_camera,
+                    self.bin_geometry,
+                    self.table_z,
+                    self.alignment_config,
+                )
+                depth = alignment.depth
+            except DepthAlignmentError as exc:
+                warning = f"depth alignment refused, unaligned depth used: {exc}"
+                _log.warning(warning)
+            t_align = {"depth_alignment": time.perf_counter() - t1}
+            t1 = time.perf_counter()
         mask = self.mask_backend.segment(
             rgb, depth, intrinsics, T_world_camera, self.bin_geometry, gt_segmentation
         )
@@ -118,5 +173,6 @@ class PerceptionPipeline:
         t3 = time.perf_counter()
         over = mask_overlay(rgb, mask) if self.overlay else np.zeros((0, 0, 3), np.uint8)
         t4 = time.perf_counter()
-        t = {"depth": t1 - t0, "masks": t2 - t1, "clouds": t3 - t2, "overlay": t4 - t3}
-        return PerceptionResult(depth, mask, tuple(clouds), over, t, stamp)
+        t = {"depth": t1 - t0 - sum(t_align.values()), **t_align}
+        t.update(masks=t2 - t1, clouds=t3 - t2, overlay=t4 - t3)
+        return PerceptionResult(depth, mask, tuple(clouds), over, t, stamp, alignment, warning)

@@ -6,6 +6,11 @@ depth_mask_node:
     # depth_anything: a metric Depth Anything V2 model from depth_weights_dir (practical on a CPU)
     # depth_pro: Apple's Depth Pro from depth_weights_dir (minutes per image on 2 cores: use a GPU)
     depth_backend: sensor
+    # fit the depth to the known bin (floor, walls, rim) and the table around it in every image,
+    # removing a monocular estimate's scale / shift / smooth warp (mono: median error over the
+    # objects 20 mm -> about 1 mm); auto: bin for depth_anything and depth_pro, none for sensor
+    # bin | none | auto (a refused fit is a warning and keeps the unaligned depth)
+    depth_alignment: auto
     # geometric: our weight-free RGB-D segmentation (default); sam2: SAM 2 from sam2_weights_dir;
     # ground_truth: the simulator's segmentation topic (tests and ablations only)
     mask_backend: geometric

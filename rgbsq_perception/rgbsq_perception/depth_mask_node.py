@@ -37,7 +37,7 @@ from rgbsq.perception.bin_geometry import BinGeometry
 from rgbsq.perception.camera import CameraIntrinsics
 from rgbsq.perception.depth import DEPTH_BACKENDS
 from rgbsq.perception.masks import MASK_BACKENDS
-from rgbsq.perception.pipeline import PerceptionPipeline
+from rgbsq.perception.pipeline import DEPTH_ALIGNMENTS, PerceptionPipeline
 from rgbsq.rosconv import image_to_numpy, numpy_to_image, xyz_to_pointcloud2
 from rgbsq.sim.config import CellConfig
 from rgbsq_msgs.msg import InstanceCloud, InstanceCloudArray, StageTiming
@@ -80,6 +80,18 @@ class DepthMaskNode(Node):
             "mask_backend",
             "geometric",
             d(description="geometric | sam2 | ground_truth (ablations only)", read_only=True),
+        )
+        self.declare_parameter(
+            "depth_alignment",
+            "auto",
+            d(
+                description=(
+                    "auto | bin | none: fit the depth to the bin's floor, walls, rim and the "
+                    "table around it (monocular depth); auto = bin for the model backends, "
+                    "none for sensor"
+                ),
+                read_only=True,
+            ),
         )
         self.declare_parameter(
             "depth_weights_dir",
@@ -158,6 +170,13 @@ class DepthMaskNode(Node):
                 f"depth_backend in {DEPTH_BACKENDS}, mask_backend in "
                 f"{MASK_BACKENDS}; got {depth_name!r}, {mask_name!r}"
             )
+        alignment = p("depth_alignment").value
+        if alignment not in ("auto", *DEPTH_ALIGNMENTS):
+            raise ValueError(
+                f"depth_alignment must be one of {('auto', *DEPTH_ALIGNMENTS)}, got {alignment!r}"
+            )
+        if alignment == "auto":
+            alignment = "none" if depth_name == "sensor" else "bin"
         depth_kwargs = {}
         if depth_name != "sensor":
             depth_kwargs = {
@@ -181,6 +200,7 @@ class DepthMaskNode(Node):
             bin_geometry=BinGeometry(cell.source_bin.T_world_bin, cell.source_bin.inner_size),
             min_points=p("min_points").value,
             overlay=p("publish_overlay").value,
+            depth_alignment=alignment,
         )
         self.needs_depth = depth_name == "sensor"
         self.needs_gt = mask_name == "ground_truth"
@@ -308,6 +328,8 @@ class DepthMaskNode(Node):
             gt,
             rgb_msg.header.stamp,
         )
+        if result.alignment_warning:
+            self.get_logger().warning(result.alignment_warning, throttle_duration_sec=10.0)
         t0 = time.perf_counter()
         header = rgb_msg.header
         clouds = InstanceCloudArray(header=header)

@@ -164,7 +164,7 @@ def run_evaluation(
                         "rgbsq_perception",
                         "depth_mask_node",
                         _params(root, "depth_mask_node"),
-                        {"mask_backend": opts.masks},
+                        {"mask_backend": opts.masks, "depth_alignment": _alignment(opts)},
                     )
                 )
                 fit_params = {"method": opts.fitting_method} if opts.fitting_method else {}
@@ -272,10 +272,15 @@ def run_evaluation(
         scenes=scenes_out,
         pipeline=mode,
         pipeline_note=note,
-        options=dataclasses.asdict(opts),
+        options={**dataclasses.asdict(opts), "depth_alignment": _alignment(opts)},
         wall_s=time.monotonic() - started,
     )
     return result
+
+
+def _alignment(opts: EvalOptions) -> str:
+    """depth_mask_node's depth_alignment: the bridge's mono depth imitates a monocular estimate."""
+    return "bin" if opts.depth_noise == "mono" else "none"
 
 
 def _dead_nodes(graph, names: list[str], wait_s: float) -> dict[str, str]:

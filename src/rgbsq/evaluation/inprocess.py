@@ -363,7 +363,13 @@ def run_pick_physics(
     scenes = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
         if opts.perception == "pipeline":
-            rounds = PipelineRounds(planner, session.config.cell, opts.masks, opts.fit_method)
+            rounds = PipelineRounds(
+                planner,
+                session.config.cell,
+                opts.masks,
+                opts.fit_method,
+                depth_alignment="bin" if opts.depth_noise == "mono" else "none",
+            )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)
         for seed, n in scene_plan(opts):

@@ -119,6 +119,7 @@ class PipelineRounds:
         min_points: int = 50,
         max_extent_m: float = 0.6,
         quality_scale_m: float = 0.005,
+        depth_alignment: str = "none",
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -138,6 +139,7 @@ class PipelineRounds:
             bin_geometry=BinGeometry(cell.source_bin.T_world_bin, cell.source_bin.inner_size),
             min_points=min_points,
             overlay=False,
+            depth_alignment=depth_alignment,
         )
         self.fitter = SceneFitter(
             FitterConfig(method=fit_method, min_points=min_points, max_extent=max_extent_m)

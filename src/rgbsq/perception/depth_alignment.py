@@ -209,7 +209,8 @@ def _fixture_grid(key: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         if margin:
             keep &= fixture_depth(uu + du, vv + dv, *args)[1] == lab
     uu, vv = uu[keep], vv[keep]
-    out = (uu, vv, z[keep], _tensor_basis(uu, vv, K, grid))
+    basis = _tensor_basis(uu, vv, K, grid) if uu.size else np.zeros((0, grid[0] * grid[1]))
+    out = (uu, vv, z[keep], basis)
     for a in out:
         a.flags.writeable = False
     return out

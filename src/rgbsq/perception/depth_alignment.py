@@ -61,7 +61,8 @@ class AlignmentConfig:
         smoothing: weight of the second-difference penalty on the control grid, per fit pixel
             (a P-spline). Only a regulariser for control points that see few pixels: 1e-4
             already raised the object error 2-3 × (it flattens the warp).
-        step_px: grid spacing of the fit pixels [px] (4: 19 200 rays at 640×480).
+        step_px: grid spacing of the fit pixels [px] (6: 8 560 rays at 640×480; 4 and 8 gave
+            the same object error within 0.4 mm, the fit's time scales with the count).
         edge_margin_px: a grid pixel is used only when the rays this far left, right, above
             and below hit the same fixture [px] (depth edges are blurred).
         rim_width: the rim's (wall's) thickness [m] (the sim's tote: 1 cm).
@@ -74,7 +75,7 @@ class AlignmentConfig:
 
     grid: tuple[int, int] = (9, 7)
     smoothing: float = 1e-6
-    step_px: int = 4
+    step_px: int = 6
     edge_margin_px: int = 4
     rim_width: float = 0.01
     min_pixels: int = 400
@@ -236,6 +237,14 @@ def _second_difference_penalty(nx: int, ny: int) -> np.ndarray:
     return Dx.T @ Dx + Dy.T @ Dy
 
 
+@functools.lru_cache(maxsize=8)
+def _image_bases(width: int, height: int, nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
+    """float32 (W, nx) and (H, ny) bases of every image column and row."""
+    Bx = _bspline_basis(np.arange(width) / max(width - 1, 1), nx).astype(np.float32)
+    By = _bspline_basis(np.arange(height) / max(height - 1, 1), ny).astype(np.float32)
+    return Bx, By
+
+
 def _tensor_basis(u: np.ndarray, v: np.ndarray, K: CameraIntrinsics, grid) -> np.ndarray:
     nx, ny = grid
     Bx = _bspline_basis(u / max(K.width - 1, 1), nx)
@@ -327,8 +336,7 @@ def align_depth_to_bin(
 
     rms_before = float(np.sqrt(np.mean((z[inl] - e[inl]) ** 2)))
     rms_after = float(np.sqrt(np.mean((z[inl] - pred[inl]) ** 2)))
-    Bx = _bspline_basis(np.arange(K.width) / max(K.width - 1, 1), nx).astype(np.float32)
-    By = _bspline_basis(np.arange(K.height) / max(K.height - 1, 1), ny).astype(np.float32)
+    Bx, By = _image_bases(K.width, K.height, nx, ny)
     field = By @ coef.reshape(nx, ny).T.astype(np.float32) @ Bx.T  # (H, W)
     dev = float(np.max(np.abs(field - 1.0)))
     if dev > cfg.max_correction:

@@ -148,3 +148,14 @@ def test_pipeline_aligns_and_falls_back_with_a_warning(frames, caplog):
         PerceptionPipeline.from_names("sensor", "geometric", depth_alignment="yes")
     with pytest.raises(PerceptionInputError, match="bin_geometry"):
         PerceptionPipeline.from_names("sensor", "geometric", depth_alignment="bin")
+
+
+def test_a_grid_the_fixtures_cannot_support_falls_back_to_scale_and_shift(frames):
+    frame, ideal = frames[0]
+    # 32 x 32 control points, unpenalised: those under the objects see no pixel
+    res = _align(frame, frame.depth, config=AlignmentConfig(grid=(32, 32), smoothing=0.0))
+    assert res.model == "global" and np.ptp(res.field) < 1e-5
+    assert _align(frame, frame.depth).model == "field"
+    obj = frame.segmentation > 0
+    before = np.median(np.abs(frame.depth - ideal)[obj])
+    assert np.median(np.abs(res.depth - ideal)[obj]) < before

@@ -113,6 +113,8 @@ class DepthAlignment:
         rms_before, rms_after: RMS of (fixture depth − depth) on the final inliers before and
             after the alignment [m].
         median_scale: median of P over the image.
+        model: "field" (the B-spline grid) or "global" (scale + shift only: the fallback when
+            the fixture pixels leave the grid's normal equations ill-conditioned).
     """
 
     depth: np.ndarray
@@ -124,6 +126,7 @@ class DepthAlignment:
     rms_before: float
     rms_after: float
     median_scale: float
+    model: str
 
 
 def _rays_bin(u: np.ndarray, v: np.ndarray, K: CameraIntrinsics, T_bin_camera: np.ndarray):
@@ -312,6 +315,7 @@ def align_depth_to_bin(
     # start: the median depth ratio (a robust scale); then trimmed fits, shrinking threshold
     pred = float(np.median(z / e)) * e
     inl = np.ones(e.shape, bool)
+    used = "start"
     schedule = [("global", 0.04), ("global", 0.02), ("field", 0.01), ("field", None)]
     schedule += [("field", None)]
     for model, thr in schedule:
@@ -325,13 +329,17 @@ def align_depth_to_bin(
                 f"only {int(inl.sum())} of {n_cand} fixture pixels within {thr * 1e3:.1f} mm "
                 f"of the fixtures; need {cfg.min_pixels} (the estimate does not match the bin)"
             )
-        if model == "global":
+        if model == "global" or used == "global":
             scale, shift = _fit_global(e[inl], z[inl], cfg.max_condition)
             coef = np.full(nx * ny, scale)  # B-spline bases sum to 1: a constant field
         else:
-            coef, shift = _fit_field(
-                e[inl], B[inl], z[inl], penalty, cfg.smoothing, cfg.max_condition
-            )
+            try:
+                coef, shift = _fit_field(
+                    e[inl], B[inl], z[inl], penalty, cfg.smoothing, cfg.max_condition
+                )
+                used = "field"
+            except DepthAlignmentError:
+                used = "global"  # the grid is not supported here: keep scale + shift
         pred = e * (B @ coef) + shift
 
     rms_before = float(np.sqrt(np.mean((z[inl] - e[inl]) ** 2)))
@@ -355,6 +363,7 @@ def align_depth_to_bin(
         rms_before=rms_before,
         rms_after=rms_after,
         median_scale=float(np.median(field)),
+        model="field" if used == "field" else "global",
     )
 
 

@@ -25,6 +25,9 @@ cell_controller:
     reset_object_count: 10
     # use sim/get_object_poses: bin-clear test, placement check (target bin count went up)
     check_placement: true
+    # after the release, how long the target bin count may take to go up (an object still
+    # falling, rolling, or sliding off a finger) before the pick counts as failed [s]
+    placement_settle_s: 2.0
     # store the true SQs of the source bin in each pick record (for mRE/mTE/mCD)
     record_ground_truth: true
     # --- logging -------------------------------------------------------------------------------
@@ -39,6 +42,9 @@ cell_controller:
     max_rounds: 60
     # stop after this many rounds in a row that placed nothing
     max_consecutive_failures: 6
+    # stop after this many planning rounds in a row that found no grasp and could not push
+    # (nothing moved in between: asking again gives the same answer)
+    max_no_grasp_in_a_row: 2
     # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never)
     max_pushes_in_a_row: 2
     # --- pick geometry ---------------------------------------------------------------------------

@@ -101,6 +101,12 @@ _FLOAT_PARAMS = {
     "grip_speed": (0.10, "per-finger closing speed [m/s]", (0.02, 0.15)),
     "plan_timeout_s": (120.0, "max wait for one plan_grasp answer [s]", (1.0, 3600.0)),
     "service_timeout_s": (10.0, "max wait for a sim service answer [s]", (0.5, 600.0)),
+    "placement_settle_s": (
+        2.0,
+        "after the release, how long the target bin count may take to go up (an object still "
+        "falling, rolling or sliding off a finger) before the pick counts as failed [s]",
+        (0.0, 30.0),
+    ),
     "action_margin_s": (10.0, "wait for an action result beyond its duration [s]", (0.5, 600.0)),
     "wait_for_server_s": (2.0, "one wait for a server before a retry [s]", (0.1, 60.0)),
     "unavailable_timeout_s": (
@@ -115,6 +121,11 @@ _INT_PARAMS = {
     "max_consecutive_failures": (
         6,
         "stop after this many rounds in a row without a placed object",
+        (1, 1000),
+    ),
+    "max_no_grasp_in_a_row": (
+        2,
+        "stop after this many planning rounds in a row with no grasp and no possible push",
         (1, 1000),
     ),
     "reset_seed": (
@@ -180,7 +191,12 @@ class CellController(Node):
         self._slow_config = dataclasses.replace(
             self.pick_config, velocity_scale=self.pick_config.approach_velocity_scale
         )
-        self.budget = Budget(p("max_attempts"), p("max_rounds"), p("max_consecutive_failures"))
+        self.budget = Budget(
+            p("max_attempts"),
+            p("max_rounds"),
+            p("max_consecutive_failures"),
+            p("max_no_grasp_in_a_row"),
+        )
         if p("planner_mode") not in ("service", "ground_truth"):
             raise ValueError(
                 f"planner_mode must be service or ground_truth, got {p('planner_mode')!r}"
@@ -588,8 +604,11 @@ class CellController(Node):
                 if pushed is not None:
                     self._pushes_in_a_row += 1
                     return pushed
+            # no scene: the plan failed before grasping (busy, a timeout, a stage's error), so
+            # it is an error, not the planner's answer that no grasp is left
+            outcome = "no_grasp" if scene else "error"
             return PickRecord(
-                round_id, int(target), {}, timings, "no_grasp", message, tuple(scene), extra
+                round_id, int(target), {}, timings, outcome, message, tuple(scene), extra
             )
         self._pushes_in_a_row = 0
         q, _ = self._current()
@@ -736,6 +755,15 @@ class CellController(Node):
         if push:
             return "pushed", "", motion
         after = self._counts()
+        deadline = time.monotonic() + self.p("placement_settle_s")
+        while (
+            counts is not None
+            and after is not None
+            and after[1] <= counts[1]
+            and time.monotonic() < deadline
+        ):
+            time.sleep(0.2)  # still on its way into the bin?
+            after = self._counts()
         extra["counts_after"] = after
         if counts is None or after is None:
             return ("success" if held else "failed"), "", motion

@@ -140,19 +140,21 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
 def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     """The planner finds no grasp: the controller pushes a cramped object (at most
     max_pushes_in_a_row times in a row), the object moves, never against the planned
-    direction, and no pick is counted."""
+    direction, no pick is counted, and the run ends after max_no_grasp_in_a_row (2) answers
+    "no grasp" with no push left."""
     log = tmp_path / "picks.jsonl"
     _bridge(node_graph, n_objects=10)
     _standin(node_graph, no_grasps=True)
-    controller = _controller(node_graph, log, max_consecutive_failures=4, max_pushes_in_a_row=2)
+    controller = _controller(node_graph, log, max_consecutive_failures=6, max_pushes_in_a_row=2)
     assert wait_until(lambda: not controller.alive, 240.0), controller.log_tail()
     assert controller.process.returncode == 0, controller.log_tail()
     records = _records(log)
     summary = next(r for r in _lines(log) if r.get("summary"))
     outcomes = [r["outcome"] for r in records]
     assert outcomes[:2] == ["pushed", "pushed"], (outcomes, controller.log_tail())
-    assert outcomes[2:] == ["no_grasp"] * (len(outcomes) - 2)  # no third push in a row
-    assert summary["attempts"] == 0 and summary["stop_reason"], summary
+    # no third push in a row; two answers "no grasp" with nothing moved in between end the run
+    assert outcomes[2:] == ["no_grasp", "no_grasp"], outcomes
+    assert summary["attempts"] == 0 and summary["stop_reason"].startswith("no grasp left"), summary
     moves = []
     for before, after in itertools.pairwise(records[:3]):
         push = before["extra"]["push"]

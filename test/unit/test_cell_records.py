@@ -94,3 +94,14 @@ def test_budget_stops():
     assert state.stop_reason() == "bin clear"
     with pytest.raises(ConfigError):
         Budget(max_attempts=0)
+    with pytest.raises(ConfigError):
+        Budget(max_no_grasp_in_a_row=0)
+
+
+def test_repeated_no_grasp_answers_end_the_run_but_a_push_or_an_error_between_does_not():
+    state = RunState(Budget(max_consecutive_failures=10, max_no_grasp_in_a_row=2))
+    for outcome in ("no_grasp", "pushed", "no_grasp", "error", "no_grasp"):
+        state.record(outcome)
+        assert state.stop_reason() is None, outcome
+    state.record("no_grasp")
+    assert state.stop_reason().startswith("no grasp left: 2 planning rounds")

@@ -24,14 +24,22 @@ def placed(target_before: int, target_after: int) -> bool:
 class Budget:
     """max_attempts: picks the arm may try in a run; max_rounds: planning rounds (attempts plus
     skipped / empty plans); max_consecutive_failures: stop after this many rounds in a row that
-    delivered nothing."""
+    delivered nothing; max_no_grasp_in_a_row: stop after this many planning rounds in a row that
+    found no grasp and could not push either (nothing moved in between, so asking again gives
+    the same answer; a real cell would call its operator)."""
 
     max_attempts: int = 30
     max_rounds: int = 60
     max_consecutive_failures: int = 6
+    max_no_grasp_in_a_row: int = 2
 
     def __post_init__(self) -> None:
-        for name in ("max_attempts", "max_rounds", "max_consecutive_failures"):
+        for name in (
+            "max_attempts",
+            "max_rounds",
+            "max_consecutive_failures",
+            "max_no_grasp_in_a_row",
+        ):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ConfigError(
                     f"Budget.{name} must be an integer >= 1, got {getattr(self, name)}"
@@ -47,6 +55,7 @@ class RunState:
         self.attempts = 0
         self.successes = 0
         self.consecutive_failures = 0
+        self.no_grasp_in_a_row = 0
         self.done_reason: str | None = None
 
     def record(self, outcome: str) -> None:
@@ -59,6 +68,7 @@ class RunState:
             self.consecutive_failures = 0
         else:
             self.consecutive_failures += 1
+        self.no_grasp_in_a_row = self.no_grasp_in_a_row + 1 if outcome == "no_grasp" else 0
 
     def finish(self, reason: str) -> None:
         if self.done_reason is None:
@@ -75,6 +85,11 @@ class RunState:
             return f"round budget spent ({self.rounds}/{b.max_rounds})"
         if self.consecutive_failures >= b.max_consecutive_failures:
             return f"{self.consecutive_failures} rounds in a row without a placed object"
+        if self.no_grasp_in_a_row >= b.max_no_grasp_in_a_row:
+            return (
+                f"no grasp left: {self.no_grasp_in_a_row} planning rounds in a row found no "
+                "grasp and no push"
+            )
         return None
 
     def summary(self) -> dict:

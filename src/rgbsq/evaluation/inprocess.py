@@ -26,6 +26,10 @@ from rgbsq.cell.outcome import held_after_close
 from rgbsq.cell.sequence import PickPlan, UnreachableGraspError, plan_move, plan_pick
 from rgbsq.errors import ConfigError
 
+#: after the release, how long the target bin count may take to go up [s] (the cell
+#: controller's ``placement_settle_s``)
+PLACEMENT_SETTLE_S = 2.0
+
 
 @dataclass(frozen=True)
 class PickPhysicsOptions:
@@ -155,6 +159,17 @@ def _robot_contacts(session, target: int) -> tuple[tuple[str, str], ...]:
                 other = f"object {inst.id} {inst.spec_name}"
             out.add((link if c[3] >= 0 else "base_link", other))
     return tuple(sorted(out))
+
+
+def _whereabouts(session, instance: int) -> str:
+    """Where object ``instance`` is now, in words (for failure reasons)."""
+    for i, _name, T, _sq, src, tgt in session.object_states():
+        if i == instance:
+            where = (
+                "in the source bin" if src else "in the target bin" if tgt else "out of both bins"
+            )
+            return f"{where}, centre at {np.round(np.asarray(T)[:3, 3], 3).tolist()} m"
+    return "unknown"
 
 
 def _counts(session) -> tuple[int, int]:
@@ -297,8 +312,16 @@ def run_scene(
         before = _counts(session)[1]
         outcome, step, reason, gap = execute_plan(session, plan, cfg)
         contacts = _robot_contacts(session, true_id) if outcome != "success" else ()
+        settle_until = time.monotonic() + PLACEMENT_SETTLE_S
+        while outcome == "success" and _counts(session)[1] <= before:
+            if time.monotonic() >= settle_until:
+                break
+            time.sleep(0.2)  # still falling, rolling or sliding off a finger?
         if outcome == "success" and _counts(session)[1] <= before:
-            outcome, step, reason = "failed", "place", "no new object in the target bin"
+            outcome, step = "failed", "place"
+            reason = (
+                f"no new object in the target bin (the target is {_whereabouts(session, true_id)})"
+            )
         if outcome != "success":
             _recover(session, cfg)
         attempt = PickAttempt(

@@ -279,8 +279,10 @@ def run_evaluation(
 
 
 def _alignment(opts: EvalOptions) -> str:
-    """depth_mask_node's depth_alignment: the bridge's mono depth imitates a monocular estimate."""
-    return "bin" if opts.depth_noise == "mono" else "none"
+    """depth_mask_node's depth_alignment for the bridge's depth model."""
+    from rgbsq.evaluation.rounds import depth_alignment_for
+
+    return depth_alignment_for(opts.depth_noise)
 
 
 def _dead_nodes(graph, names: list[str], wait_s: float) -> dict[str, str]:

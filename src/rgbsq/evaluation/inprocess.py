@@ -379,7 +379,7 @@ def run_pick_physics(
     """All scenes of ``opts``: per-scene dicts and the totals (GSR, clearance)."""
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner
-    from rgbsq.evaluation.rounds import OracleRounds, PipelineRounds
+    from rgbsq.evaluation.rounds import OracleRounds, PipelineRounds, depth_alignment_for
 
     cfg = cfg or PickConfig()
     planner = make_planner(opts.planner, cfg.standoff, min(cfg.lift, 0.10))
@@ -391,7 +391,7 @@ def run_pick_physics(
                 session.config.cell,
                 opts.masks,
                 opts.fit_method,
-                depth_alignment="bin" if opts.depth_noise == "mono" else "none",
+                depth_alignment=depth_alignment_for(opts.depth_noise),
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)

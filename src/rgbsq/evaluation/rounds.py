@@ -30,6 +30,13 @@ from rgbsq.grasping import GraspPlanner, PlanResult, SceneObject
 PERCEPTION_MODES = ("oracle", "pipeline")
 
 
+def depth_alignment_for(depth_noise: str) -> str:
+    """The perception's depth alignment for the bridge's depth model: ``bin`` for ``mono``
+    (the bridge's depth then imitates a monocular estimate, which a cell aligns to its known
+    bin), else ``none`` (a depth sensor's metric depth is used as it is)."""
+    return "bin" if depth_noise == "mono" else "none"
+
+
 @dataclass(frozen=True)
 class RoundPlan:
     """One planning round.
@@ -133,6 +140,7 @@ class PipelineRounds:
         self.masks = masks
         self.fit_method = fit_method
         self.quality_scale_m = quality_scale_m
+        self.depth_alignment = depth_alignment
         self.perception = PerceptionPipeline.from_names(
             "sensor",
             masks,
@@ -148,7 +156,10 @@ class PipelineRounds:
 
     @property
     def mode(self) -> str:
-        return f"pipeline (sensor depth, {self.masks} masks, {self.fit_method} fit), in-process"
+        return (
+            f"pipeline (sensor depth, alignment {self.depth_alignment}, {self.masks} masks, "
+            f"{self.fit_method} fit), in-process"
+        )
 
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
         from rgbsq.cell.oracle import source_bin_geometry

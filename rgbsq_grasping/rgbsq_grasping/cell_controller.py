@@ -464,6 +464,7 @@ class CellController(Node):
         blocked: set[int] = set()
         last_scene_ids: list[int] = []
         self._pushes_in_a_row = 0
+        self._empty_answers = 0
         while True:
             reason = state.stop_reason()
             if reason:
@@ -596,9 +597,16 @@ class CellController(Node):
             "counts_before": counts,
         }
         timings = {**timings, "motion": 0.0}
-        if not ok:
-            if "no object" in message.lower():
+        empty = not ok and message.lower().startswith("no objects")  # "the bin is empty"
+        self._empty_answers = self._empty_answers + 1 if empty else 0
+        if empty:
+            # believed without simulator counts (a real cell) when the next image says so too;
+            # with counts, objects are known to be left (else the run ended before this round):
+            # one view in which nothing was found is not an empty bin
+            if counts is None and self._empty_answers >= 2:
                 return None
+            return PickRecord(round_id, int(target), {}, timings, "no_grasp", message, (), extra)
+        if not ok:
             if scene and self._pushes_in_a_row < self.p("max_pushes_in_a_row"):
                 pushed = self._push(round_id, scene, timings, extra, counts)
                 if pushed is not None:

@@ -4,7 +4,8 @@ The real grasp_planner_node needs the perception nodes (detect_instances), which
 yet; this serves PlanGrasp from the simulator's true SQs (sim/get_object_poses) with the planner
 core (rgbsq.cell.oracle). With ``-p unreachable_first:=true`` it puts an unreachable grasp
 (1.5 m beyond the robot) first, so the controller must skip it; with ``-p no_grasps:=true`` it
-answers "nothing reachable" (with the scene), so the controller must fall back to pushing.
+answers "nothing reachable" (with the scene), so the controller must fall back to pushing;
+with ``-p sees_nothing:=true`` it answers "no objects detected" although objects are left.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class StandIn(Node):
         super().__init__("standin_plan_grasp")
         self.declare_parameter("unreachable_first", False)
         self.declare_parameter("no_grasps", False)
+        self.declare_parameter("sees_nothing", False)
         self.cell = CellConfig()
         self.planner = make_planner("sq")
         group = ReentrantCallbackGroup()
@@ -81,7 +83,7 @@ class StandIn(Node):
         response.scene.superquadrics = [
             superquadric_to_msg(sq, i, header, 1.0) for i, sq in gt.items()
         ]
-        if not gt:
+        if not gt or self.get_parameter("sees_nothing").value:
             response.success, response.message = False, "no objects detected"
             return response
         result = plan_on_ground_truth(

@@ -169,3 +169,21 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     # how far a push moves an object is physics (tested in test_grasping_push.py); here the
     # pushes must touch something: some object moved at least a millimetre
     assert max(abs(m) for m in moves) > 0.001, moves
+
+
+@pytest.mark.slow
+def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
+    node_graph, tmp_path
+):
+    """The planner finds nothing in the image (a bad frame) but the bin is not empty: the
+    controller does not call the bin clear; it asks again and stops on max_no_grasp_in_a_row."""
+    log = tmp_path / "picks.jsonl"
+    _bridge(node_graph, n_objects=4)
+    _standin(node_graph, sees_nothing=True)
+    controller = _controller(node_graph, log, max_consecutive_failures=6)
+    assert wait_until(lambda: not controller.alive, 120.0), controller.log_tail()
+    assert controller.process.returncode == 0, controller.log_tail()
+    outcomes = [r["outcome"] for r in _records(log)]
+    summary = next(r for r in _lines(log) if r.get("summary"))
+    assert outcomes == ["no_grasp", "no_grasp"], (outcomes, controller.log_tail())
+    assert summary["stop_reason"].startswith("no grasp left"), summary

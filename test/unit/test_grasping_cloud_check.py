@@ -67,3 +67,16 @@ def test_planner_rejects_grasps_of_a_fit_that_misses_the_observed_object():
     assert bad.rejections["cloud_mismatch"] > 0
     off = GraspPlanner(GraspPlannerConfig(exhaustive=True, max_tilt_deg=10.0, cloud_check=False))
     assert off.plan([SceneObject(1, shifted_fit, cloud)], None, None).best is not None
+
+
+def test_open_fingers_may_not_come_down_through_the_measured_object():
+    cloud = _top_cloud(_box())  # 40 mm across the closing direction (world y)
+    pose = _top_down(0.5, 0.0, 0.04)[None]
+    assert closing_region_agreement(pose, np.array([0.05]), cloud, CFG).tolist() == [True]
+    # opened for 20 mm (a fit half the object's size): both fingers land on the box's top
+    assert closing_region_agreement(pose, np.array([0.02]), cloud, CFG).tolist() == [False]
+    # a few stray points in a finger (noise, a flying pixel) do not veto
+    stray = np.array([[0.5, 0.03, 0.05], [0.5, -0.03, 0.05]])
+    assert closing_region_agreement(
+        pose, np.array([0.05]), np.vstack([cloud, stray]), CFG
+    ).tolist() == [True]

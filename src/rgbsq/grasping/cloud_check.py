@@ -6,8 +6,11 @@ the target is measured, not fitted, so each candidate is checked against it: eno
 points must lie in the closing region between the pads, and the first of them along the
 approach must be at least ``min_pad_overlap`` above the fingertips (the pads reach that far
 down the real object), and they must lie on both sides of the closing centre (not just the
-object's edge). The check is a cheap box test in the TCP frame, vectorised over
-candidates and points.
+object's edge). Nor may the open fingers come down through the measured object: a fit much
+smaller than the object it shows (a transparent bottle seen in a few depth pixels) put the
+fingers onto the bottle; at most a few stray points may lie more than ``FINGER_TOL_M`` inside
+a finger. The check is a cheap box test in the TCP frame, vectorised over candidates and
+points.
 """
 
 from __future__ import annotations
@@ -21,6 +24,10 @@ MAX_POINTS = 1500
 #: the measured points between the pads must reach this far [m] on both sides of the closing
 #: centre (at most a quarter of the opening): a grasp on the object's edge squeezes it out
 STRADDLE_M = 0.005
+#: measured points may reach this far [m] into a finger beyond its pad face (contact, noise)
+FINGER_TOL_M = 0.003
+#: ... and this share of the points between the pads (at least 2 points) may lie deeper
+FINGER_STRAY_SHARE = 0.05
 
 
 def closing_region_agreement(
@@ -37,7 +44,8 @@ def closing_region_agreement(
     |y| < finger_width / 2, and z between the palm face and the fingertips. Supported when at
     least ``min_points`` points (scaled down when the cloud was subsampled) are in it, they
     reach ``STRADDLE_M`` past the closing centre on both sides (along x), and the smallest z
-    among them is ≤ tip_ahead − min_pad_overlap. An empty cloud cannot be checked
+    among them is ≤ tip_ahead − min_pad_overlap, and few points lie inside a finger (more than
+    FINGER_TOL_M beyond its pad face, see the module docstring). An empty cloud cannot be checked
     against: every grasp passes (the planner notes it).
     """
     T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
@@ -67,7 +75,20 @@ def closing_region_agreement(
         x_lo = np.where(inside, local[..., 0], np.inf).min(axis=1)
         x_hi = np.where(inside, local[..., 0], -np.inf).max(axis=1)
         straddle = np.minimum(STRADDLE_M, 0.25 * op[a : a + chunk])
+        beyond_pad = np.abs(local[..., 0]) - 0.5 * op[a : a + chunk, None]
+        in_finger = (
+            (beyond_pad > FINGER_TOL_M)
+            & (beyond_pad < g.finger_thickness)
+            & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
+            & (local[..., 2] > g.tip_ahead - g.finger_length)
+            & (local[..., 2] < g.tip_ahead)
+        ).sum(axis=1)
+        fingers_clear = in_finger <= np.maximum(2, FINGER_STRAY_SHARE * count)
         out[a : a + chunk] = (
-            (count >= need) & (first <= z_deepest) & (x_lo < -straddle) & (x_hi > straddle)
+            (count >= need)
+            & (first <= z_deepest)
+            & (x_lo < -straddle)
+            & (x_hi > straddle)
+            & fingers_clear
         )
     return out

@@ -11,6 +11,10 @@ grasp_planner_node:
     # with C_i = exp(-d_i / quality_scale_m) for SQ surface samples vs the observed cloud
     sigma: 0.5
     quality_scale_m: 0.005
+    # instances whose measured depth points are fewer than this share of their mask pixels
+    # (transparent or shiny objects: ToF returns 10-16 % of a glass bottle) are planning-scene
+    # obstacles, not grasp targets
+    min_depth_coverage: 0.3
     # pre-grasp standoff along -approach and lift height, both collision-checked [m]
     standoff_m: 0.10
     lift_m: 0.10

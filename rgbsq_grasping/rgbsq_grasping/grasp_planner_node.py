@@ -30,7 +30,12 @@ from visualization_msgs.msg import MarkerArray
 from rgbsq.geometry import transform_points
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
-from rgbsq.grasping.scene_assembly import bin_geometry_from_config, scene_objects_from_fits
+from rgbsq.grasping.scene_assembly import (
+    MIN_DEPTH_COVERAGE,
+    bin_geometry_from_config,
+    scene_objects_from_fits,
+    well_measured,
+)
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import (
     matrix_to_pose,
@@ -102,6 +107,15 @@ class GraspPlannerNode(Node):
                 description="d scale of the per-point SQ quality C = exp(-d / scale) [m]",
                 floating_point_range=_range(0.0005, 0.1),
                 read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "min_depth_coverage",
+            MIN_DEPTH_COVERAGE,
+            d(
+                description="instances whose measured points are fewer than this share of "
+                "their mask pixels (transparent, shiny) are obstacles, not grasp targets",
+                floating_point_range=_range(0.0, 1.0),
             ),
         )
         self.declare_parameter(
@@ -301,7 +315,15 @@ class GraspPlannerNode(Node):
             camera_position=T_world_camera[:3, 3],
             quality_scale_m=float(self.get_parameter("quality_scale_m").value),
         )
-        targets = [request.target_instance_id] if request.target_instance_id else None
+        measured = well_measured(
+            {
+                i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)
+                for i in clouds.instances
+            },
+            float(self.get_parameter("min_depth_coverage").value),
+        )
+        wanted = [request.target_instance_id] if request.target_instance_id else measured
+        targets = [i for i in wanted if i in measured]
         result = self.planner.plan(
             objects, self.T_world_base, self.bin_geometry, q_seed=self._q_current, targets=targets
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, SceneObject
 from rgbsq.grasping.cloud_check import closing_region_agreement
@@ -80,3 +81,13 @@ def test_open_fingers_may_not_come_down_through_the_measured_object():
     assert closing_region_agreement(
         pose, np.array([0.05]), np.vstack([cloud, stray]), CFG
     ).tolist() == [True]
+
+
+def test_poorly_measured_instances_are_not_targets():
+    from rgbsq.grasping.scene_assembly import well_measured
+
+    counts = {1: (950, 1000), 2: (120, 1000), 3: (300, 1000), 4: (0, 0)}
+    assert well_measured(counts) == [1, 3, 4]
+    assert well_measured(counts, 0.0) == [1, 2, 3, 4]
+    with pytest.raises(ValueError, match="min_coverage"):
+        well_measured(counts, 1.5)

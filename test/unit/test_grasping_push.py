@@ -58,8 +58,17 @@ def test_can_against_a_wall_is_pushed_straight_away_from_it():
     assert wall_gaps(moved, BIN)["bin/wall_y+"] > 0.05
 
 
-def test_free_object_in_the_middle_gets_no_push():
-    assert push_candidates(_objects(_lying_can(0.0, 0.0)), BIN) == []
+def test_free_object_is_only_nudged_towards_the_centre_when_nothing_is_cramped():
+    free = _lying_can(0.08, 0.05)
+    assert push_candidates(_objects(free), BIN, config=PushConfig(nudge_open=False)) == []
+    (nudge,) = push_candidates(_objects(free), BIN)
+    assert nudge.walls == ("open",)
+    towards_centre = -np.array([0.08, 0.05, 0.0]) / np.hypot(0.08, 0.05)
+    np.testing.assert_allclose(nudge.direction, towards_centre, atol=1e-9)
+    # a cramped object is pushed instead; the free one is left alone
+    cramped = _lying_can(-0.05, -(0.15 - 0.033 - 0.001))
+    pushes = push_candidates(_objects(free, cramped), BIN)
+    assert [p.instance_id for p in pushes] == [2] and pushes[0].walls == ("bin/wall_y-",)
 
 
 def test_two_touching_cans_are_pushed_apart():

@@ -127,6 +127,7 @@ class PipelineRounds:
         max_extent_m: float = 0.6,
         quality_scale_m: float = 0.005,
         depth_alignment: str = "none",
+        min_depth_coverage: float = 0.3,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -141,6 +142,7 @@ class PipelineRounds:
         self.fit_method = fit_method
         self.quality_scale_m = quality_scale_m
         self.depth_alignment = depth_alignment
+        self.min_depth_coverage = min_depth_coverage
         self.perception = PerceptionPipeline.from_names(
             "sensor",
             masks,
@@ -164,7 +166,7 @@ class PipelineRounds:
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
         from rgbsq.cell.oracle import source_bin_geometry
         from rgbsq.geometry import transform_points
-        from rgbsq.grasping.scene_assembly import scene_objects_from_fits
+        from rgbsq.grasping.scene_assembly import scene_objects_from_fits, well_measured
         from rgbsq.perception.camera import CameraIntrinsics
 
         cell = session.config.cell
@@ -196,11 +198,13 @@ class PipelineRounds:
                 fitted, camera_position=camera, quality_scale_m=self.quality_scale_m
             )
         )
+        counts = {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds}
         result = self.planner.plan(
             list(objects),
             np.asarray(cell.T_world_base, dtype=float),
             source_bin_geometry(cell),
             q_seed=q_seed,
+            targets=well_measured(counts, self.min_depth_coverage),
         )
         t3 = time.perf_counter()
         return RoundPlan(

@@ -42,6 +42,10 @@ class PushConfig:
     tilts_deg: approach tilts tried, the gripper body leaning away from the wall / neighbour
         (so that the palm clears a wall top next to a low object).
     path_samples: poses checked along the drag (both ends included).
+    nudge_open: when no object is cramped (or none of their pushes is free), also nudge the
+        objects that lie in the open towards the bin centre (their SQ may be off, e.g. a
+        channel or a cup fitted badly in the pose it fell in; moved, it is seen and fitted
+        anew). Listed after every cramped push, walls named ``("open",)``.
     floor_clearance: the fingertips stay this far above the bin floor.
     n_surface_samples: SQ surface samples used for the extents and the top height.
     """
@@ -52,6 +56,7 @@ class PushConfig:
     contact_fractions: tuple[float, ...] = (0.5, 0.3, 0.0)
     tilts_deg: tuple[float, ...] = (0.0, 20.0, 35.0)
     path_samples: int = 5
+    nudge_open: bool = True
     floor_clearance: float = 0.003
     n_surface_samples: int = 600
 
@@ -259,7 +264,8 @@ def push_candidates(
     targets: Sequence[int] | None = None,
 ) -> list[PushCandidate]:
     """Collision-free pushes, at most one per object that lies within ``wall_gap`` of a wall or
-    a neighbour, most cramped first.
+    a neighbour, most cramped first; when there is none, nudges of the objects in the open
+    (``PushConfig.nudge_open``).
 
     Directions are tried in the order of :func:`_directions` (away from the near walls and
     neighbours); the object, moved by the drag, must stay inside the bin and clear of the
@@ -279,6 +285,7 @@ def push_candidates(
     rng = np.random.default_rng(0)
     samples = {o.instance_id: o.sq.sample_surface(cfg.n_surface_samples, rng=rng) for o in objects}
     found: list[PushCandidate] = []
+    open_objects = []  # (object, samples, smallest gap, neighbour tree) with nothing near
     for obj in objects:
         if allowed is not None and obj.instance_id not in allowed:
             continue
@@ -289,13 +296,38 @@ def push_candidates(
         lateral = [p[p[:, 2] > floor_of_object] for _, p in others]
         lateral = [p for p in lateral if len(p)]
         tree = cKDTree(np.concatenate(lateral)) if lateral else None
+        if not dirs:
+            open_objects.append((obj, pts, gap, tree))
         for d in dirs:
             push = _push_along(obj, pts, d, gap, near, bin_geometry, tree, scene, cfg, g, floor_z)
             if push is not None:
                 found.append(push)
                 break
     found.sort(key=lambda c: c.wall_gap)
+    if found or not cfg.nudge_open:
+        return found
+    centre = bin_geometry.T_world_bin[:3, 3]
+    for obj, pts, gap, tree in open_objects:
+        for d in _nudge_directions(np.asarray(obj.sq.translation, float), centre, R_bin):
+            push = _push_along(
+                obj, pts, d, gap, ("open",), bin_geometry, tree, scene, cfg, g, floor_z
+            )
+            if push is not None:
+                found.append(push)
+                break
     return found
+
+
+def _nudge_directions(
+    centre: np.ndarray, bin_centre: np.ndarray, R_bin: np.ndarray
+) -> list[np.ndarray]:
+    """Horizontal unit directions to nudge an object lying in the open: towards the bin centre
+    (or the bin's x axis when it lies within 2 cm of it), then that turned by ±90°."""
+    d = np.array([bin_centre[0] - centre[0], bin_centre[1] - centre[1], 0.0])
+    if np.linalg.norm(d) < 0.02:
+        d = np.array([R_bin[0, 0], R_bin[1, 0], 0.0])
+    d /= np.linalg.norm(d)
+    return [d, np.array([-d[1], d[0], 0.0]), np.array([d[1], -d[0], 0.0])]
 
 
 def push_summary(push: PushCandidate) -> dict:

@@ -54,6 +54,27 @@ def scene_objects_from_fits(
     return objects
 
 
+#: instances with fewer measured points than this share of their mask pixels are obstacles,
+#: not targets (see :func:`well_measured`)
+MIN_DEPTH_COVERAGE = 0.3
+
+
+def well_measured(
+    counts: dict[int, tuple[int, int]], min_coverage: float = MIN_DEPTH_COVERAGE
+) -> list[int]:
+    """Instance ids whose depth covers their mask: ``counts`` maps id -> (measured points,
+    mask area [px]); kept when points >= ``min_coverage`` * area.
+
+    A transparent or shiny object gives a depth camera returns in a few of its pixels only
+    (ToF: 10-16 % of a glass bottle's mask); the SQ fitted to them is a sliver of the object
+    and its grasps put the fingers onto it. Such an object stays in the planning scene as an
+    obstacle (its SQ and points) but is not grasped.
+    """
+    if not 0.0 <= min_coverage <= 1.0:
+        raise ValueError(f"min_coverage must be in [0, 1], got {min_coverage}")
+    return [i for i, (n, area) in counts.items() if area <= 0 or n >= min_coverage * area]
+
+
 def bin_geometry_from_config(bin_config: BinConfig) -> BinGeometry:
     """The planning-scene bin of a simulated (or measured real) bin."""
     return BinGeometry(

@@ -259,6 +259,8 @@ def run_evaluation(
                 )
                 fig = scene_figures(records, summaries[-1] if summaries else None, n_objects)
                 fig.update(seed=seed, timed_out=timed_out, log=str(log))
+                if timed_out:  # stopped by us: its own last words are a shutdown error
+                    fig["stop_reason"] = f"time share spent ({max(share, 30.0):.0f} s)"
                 scenes_out.append(fig)
                 all_records += records
                 progress(

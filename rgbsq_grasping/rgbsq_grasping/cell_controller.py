@@ -40,6 +40,7 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from rgbsq.cell import (
+    TIME_KEYS,
     Budget,
     PickConfig,
     PickRecord,
@@ -479,6 +480,23 @@ class CellController(Node):
             except Unavailable as error:
                 state.finish(f"gave up: {error}")
                 break
+            except Exception as error:  # a fault inside one round (seen: an rclpy executor race
+                # in list.remove): that round is an error, the run goes on from where the arm is
+                if not rclpy.ok():
+                    raise
+                self.get_logger().error(f"round {state.rounds + 1} failed: {error!r}")
+                record = PickRecord(
+                    state.rounds + 1,
+                    int(target),
+                    {},
+                    dict.fromkeys(TIME_KEYS, 0.0),
+                    "error",
+                    f"round failed: {error!r}",
+                )
+                try:
+                    self._gripper_safe(0.0)
+                except Exception as gripper_error:
+                    self.get_logger().error(f"could not open the gripper: {gripper_error!r}")
             if record is None:  # planner says the bin is empty
                 state.finish("bin clear: the planner sees no objects")
                 break

@@ -129,7 +129,10 @@ def _parent_script(tmp_path: Path, marker: str, stop_timeout_s: float) -> Path:
     script.write_text(
         textwrap.dedent(
             f"""
-            import json, os, sys, time
+            import json, os, signal, sys, time
+            # the test is about signals at their default disposition: a runner started under
+            # nohup (SIGHUP ignored, inherited) would otherwise keep this parent alive
+            signal.signal(signal.SIGHUP, signal.SIG_DFL)
             sys.path.insert(0, {str(Path(__file__).parent)!r})
             from test_graph_processes_shutdown import (
                 EXIT_3_ON_SIGINT, IGNORE_SIGINT, IGNORE_SIGINT_WITH_GRANDCHILD, NOTE_SIGINT, _spec,

@@ -42,9 +42,10 @@ cell_controller:
     max_rounds: 60
     # stop after this many rounds in a row that placed nothing
     max_consecutive_failures: 6
-    # stop after this many planning rounds in a row that found no grasp and could not push
-    # (nothing moved in between: asking again gives the same answer)
-    max_no_grasp_in_a_row: 2
+    # stop after this many planning rounds in a row that found no grasp and could not push.
+    # Nothing moved in between: with noise-free depth the answer repeats, but a noisy camera's
+    # next image may show a grasp (ToF, ideal: 2 stopped a ToF scene after 3 of 14 picks)
+    max_no_grasp_in_a_row: 4
     # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never)
     max_pushes_in_a_row: 2
     # --- pick geometry ---------------------------------------------------------------------------

@@ -125,7 +125,7 @@ _INT_PARAMS = {
         (1, 1000),
     ),
     "max_no_grasp_in_a_row": (
-        2,
+        4,
         "stop after this many planning rounds in a row with no grasp and no possible push",
         (1, 1000),
     ),

@@ -140,12 +140,18 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
 def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     """The planner finds no grasp: the controller pushes a cramped object (at most
     max_pushes_in_a_row times in a row), the object moves, never against the planned
-    direction, no pick is counted, and the run ends after max_no_grasp_in_a_row (2) answers
-    "no grasp" with no push left."""
+    direction, no pick is counted, and the run ends after max_no_grasp_in_a_row (here 2)
+    answers "no grasp" with no push left."""
     log = tmp_path / "picks.jsonl"
     _bridge(node_graph, n_objects=10)
     _standin(node_graph, no_grasps=True)
-    controller = _controller(node_graph, log, max_consecutive_failures=6, max_pushes_in_a_row=2)
+    controller = _controller(
+        node_graph,
+        log,
+        max_consecutive_failures=6,
+        max_pushes_in_a_row=2,
+        max_no_grasp_in_a_row=2,
+    )
     assert wait_until(lambda: not controller.alive, 240.0), controller.log_tail()
     assert controller.process.returncode == 0, controller.log_tail()
     records = _records(log)
@@ -180,7 +186,7 @@ def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
     log = tmp_path / "picks.jsonl"
     _bridge(node_graph, n_objects=4)
     _standin(node_graph, sees_nothing=True)
-    controller = _controller(node_graph, log, max_consecutive_failures=6)
+    controller = _controller(node_graph, log, max_consecutive_failures=6, max_no_grasp_in_a_row=2)
     assert wait_until(lambda: not controller.alive, 120.0), controller.log_tail()
     assert controller.process.returncode == 0, controller.log_tail()
     outcomes = [r["outcome"] for r in _records(log)]

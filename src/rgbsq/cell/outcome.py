@@ -25,13 +25,14 @@ class Budget:
     """max_attempts: picks the arm may try in a run; max_rounds: planning rounds (attempts plus
     skipped / empty plans); max_consecutive_failures: stop after this many rounds in a row that
     delivered nothing; max_no_grasp_in_a_row: stop after this many planning rounds in a row that
-    found no grasp and could not push either (nothing moved in between, so asking again gives
-    the same answer; a real cell would call its operator)."""
+    found no grasp and could not push either (nothing moved in between: with noise-free depth
+    the answer repeats, a noisy camera's next image may differ; then a real cell would call its
+    operator)."""
 
     max_attempts: int = 30
     max_rounds: int = 60
     max_consecutive_failures: int = 6
-    max_no_grasp_in_a_row: int = 2
+    max_no_grasp_in_a_row: int = 4
 
     def __post_init__(self) -> None:
         for name in (

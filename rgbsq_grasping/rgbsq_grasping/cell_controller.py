@@ -40,6 +40,7 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from rgbsq.cell import (
+    PLACEMENT_SETTLE_S,
     TIME_KEYS,
     Budget,
     PickConfig,
@@ -49,8 +50,10 @@ from rgbsq.cell import (
     append_record,
     bucket_timings,
     held_after_close,
+    placed,
     plan_move,
     plan_pick,
+    read_until,
 )
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
@@ -103,7 +106,7 @@ _FLOAT_PARAMS = {
     "plan_timeout_s": (120.0, "max wait for one plan_grasp answer [s]", (1.0, 3600.0)),
     "service_timeout_s": (10.0, "max wait for a sim service answer [s]", (0.5, 600.0)),
     "placement_settle_s": (
-        2.0,
+        PLACEMENT_SETTLE_S,
         "after the release, how long the target bin count may take to go up (an object still "
         "falling, rolling or sliding off a finger) before the pick counts as failed [s]",
         (0.0, 30.0),
@@ -780,16 +783,11 @@ class CellController(Node):
                         )
         if push:
             return "pushed", "", motion
-        after = self._counts()
-        deadline = time.monotonic() + self.p("placement_settle_s")
-        while (
-            counts is not None
-            and after is not None
-            and after[1] <= counts[1]
-            and time.monotonic() < deadline
-        ):
-            time.sleep(0.2)  # still on its way into the bin?
-            after = self._counts()
+        after = read_until(
+            self._counts,
+            lambda c: counts is None or c is None or placed(counts[1], c[1]),
+            self.p("placement_settle_s"),
+        )
         extra["counts_after"] = after
         if counts is None or after is None:
             return ("success" if held else "failed"), "", motion

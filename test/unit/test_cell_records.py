@@ -1,6 +1,7 @@
 """Pick records (JSON lines), timing buckets, success checks and the attempt budget."""
 
 import json
+import time
 
 import pytest
 
@@ -105,3 +106,13 @@ def test_repeated_no_grasp_answers_end_the_run_but_a_push_or_an_error_between_do
         assert state.stop_reason() is None, outcome
     state.record("no_grasp")
     assert state.stop_reason().startswith("no grasp left: 2 planning rounds")
+
+
+def test_read_until_waits_for_the_count_to_go_up_and_gives_up_at_the_timeout():
+    from rgbsq.cell import placed, read_until
+
+    reads = iter([3, 3, 4, 5])
+    assert read_until(lambda: next(reads), lambda n: placed(3, n), 5.0, poll_s=0.0) == 4
+    started = time.monotonic()
+    assert read_until(lambda: 3, lambda n: placed(3, n), 0.3, poll_s=0.05) == 3
+    assert 0.3 <= time.monotonic() - started < 2.0

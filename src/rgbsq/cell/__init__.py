@@ -1,7 +1,14 @@
 """ROS-free pick execution: the pick sequence, success checks, budgets and pick logs."""
 
 from rgbsq.cell.config import PickConfig
-from rgbsq.cell.outcome import Budget, RunState, held_after_close, placed
+from rgbsq.cell.outcome import (
+    PLACEMENT_SETTLE_S,
+    Budget,
+    RunState,
+    held_after_close,
+    placed,
+    read_until,
+)
 from rgbsq.cell.records import (
     OUTCOMES,
     TIME_KEYS,
@@ -25,6 +32,7 @@ from rgbsq.cell.sequence import (
 
 __all__ = [
     "OUTCOMES",
+    "PLACEMENT_SETTLE_S",
     "POSE_NAMES",
     "TIME_KEYS",
     "Budget",
@@ -42,6 +50,7 @@ __all__ = [
     "plan_move",
     "plan_pick",
     "read_records",
+    "read_until",
     "solve_branch",
     "stage_bucket",
     "top_down_like",

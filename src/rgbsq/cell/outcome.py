@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 from rgbsq.errors import ConfigError
 from rgbsq.robot import gripper as grp
@@ -18,6 +21,26 @@ def held_after_close(knuckle_rad: float, min_held_gap: float) -> tuple[bool, flo
 def placed(target_before: int, target_after: int) -> bool:
     """The pick delivered an object when the target bin holds more objects than before."""
     return target_after > target_before
+
+
+#: after the release, how long the target bin count may take to go up [s]: an object still
+#: falling, rolling or sliding off a finger is not yet counted in the bin
+PLACEMENT_SETTLE_S = 2.0
+
+_T = TypeVar("_T")
+
+
+def read_until(
+    read: Callable[[], _T], done: Callable[[_T], bool], timeout_s: float, poll_s: float = 0.2
+) -> _T:
+    """Call ``read`` until ``done`` of its value holds or ``timeout_s`` [s] has passed (one
+    read every ``poll_s``); the last value read."""
+    deadline = time.monotonic() + timeout_s
+    value = read()
+    while not done(value) and time.monotonic() < deadline:
+        time.sleep(poll_s)
+        value = read()
+    return value
 
 
 @dataclass(frozen=True)

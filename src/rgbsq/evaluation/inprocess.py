@@ -22,13 +22,9 @@ from typing import Any
 import numpy as np
 
 from rgbsq.cell.config import PickConfig
-from rgbsq.cell.outcome import held_after_close
+from rgbsq.cell.outcome import PLACEMENT_SETTLE_S, held_after_close, placed, read_until
 from rgbsq.cell.sequence import PickPlan, UnreachableGraspError, plan_move, plan_pick
 from rgbsq.errors import ConfigError
-
-#: after the release, how long the target bin count may take to go up [s] (the cell
-#: controller's ``placement_settle_s``)
-PLACEMENT_SETTLE_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -312,12 +308,13 @@ def run_scene(
         before = _counts(session)[1]
         outcome, step, reason, gap = execute_plan(session, plan, cfg)
         contacts = _robot_contacts(session, true_id) if outcome != "success" else ()
-        settle_until = time.monotonic() + PLACEMENT_SETTLE_S
-        while outcome == "success" and _counts(session)[1] <= before:
-            if time.monotonic() >= settle_until:
-                break
-            time.sleep(0.2)  # still falling, rolling or sliding off a finger?
-        if outcome == "success" and _counts(session)[1] <= before:
+        if outcome == "success":
+            after = read_until(
+                lambda: _counts(session)[1],
+                lambda n, b=before: placed(b, n),
+                PLACEMENT_SETTLE_S,
+            )
+        if outcome == "success" and not placed(before, after):
             outcome, step = "failed", "place"
             reason = (
                 f"no new object in the target bin (the target is {_whereabouts(session, true_id)})"

@@ -26,6 +26,7 @@ import numpy as np
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping import GraspPlanner, PlanResult, SceneObject
+from rgbsq.grasping.scene_assembly import MIN_DEPTH_COVERAGE
 
 PERCEPTION_MODES = ("oracle", "pipeline")
 
@@ -127,7 +128,7 @@ class PipelineRounds:
         max_extent_m: float = 0.6,
         quality_scale_m: float = 0.005,
         depth_alignment: str = "none",
-        min_depth_coverage: float = 0.3,
+        min_depth_coverage: float = MIN_DEPTH_COVERAGE,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry

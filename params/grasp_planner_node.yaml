@@ -15,6 +15,9 @@ grasp_planner_node:
     # (transparent or shiny objects: ToF returns 10-16 % of a glass bottle) are planning-scene
     # obstacles, not grasp targets
     min_depth_coverage: 0.3
+    # complete each SQ whose axis is near vertical down to the bin floor or the object under it,
+    # through space the camera cannot see (seen from above, an upright can is a floating disc)
+    rest_on_support: true
     # pre-grasp standoff along -approach and lift height, both collision-checked [m]
     standoff_m: 0.10
     lift_m: 0.10

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from rgbsq.geometry import transform_points
+from rgbsq.geometry import as_transform, transform_points
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 from rgbsq.grasping.scene_assembly import (
@@ -116,6 +116,15 @@ class GraspPlannerNode(Node):
                 description="instances whose measured points are fewer than this share of "
                 "their mask pixels (transparent, shiny) are obstacles, not grasp targets",
                 floating_point_range=_range(0.0, 1.0),
+            ),
+        )
+        self.declare_parameter(
+            "rest_on_support",
+            True,
+            d(
+                description="complete each SQ whose axis is near vertical down to the bin floor "
+                "or the object under it, through space the camera cannot see (an upright can "
+                "seen from above is a floating disc otherwise); see rgbsq.grasping.support",
             ),
         )
         self.declare_parameter(
@@ -310,11 +319,19 @@ class GraspPlannerNode(Node):
                 f"#{s.instance_id}: {s.reason}" for s in fitted.statuses if not s.success
             )
             return
+        floor_z = float(self.bin_geometry.T_world_bin[2, 3])
         objects = scene_objects_from_fits(
             fits,
             camera_position=T_world_camera[:3, 3],
             quality_scale_m=float(self.get_parameter("quality_scale_m").value),
+            floor_z=floor_z if self.get_parameter("rest_on_support").value else None,
         )
+        planned = {o.instance_id: o.sq for o in objects}
+        for sq_msg in response.scene.superquadrics:  # the SQs the grasps were planned on
+            sq = planned.get(sq_msg.instance_id)
+            if sq is not None:
+                sq_msg.pose = matrix_to_pose(as_transform(sq.rotation, sq.translation))
+                sq_msg.a1, sq_msg.a2, sq_msg.a3 = (float(v) for v in sq.scales)
         measured = well_measured(
             {
                 i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)

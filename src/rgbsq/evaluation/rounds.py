@@ -115,7 +115,8 @@ class PipelineRounds:
     """Plans on the SQs the RGB-SQ pipeline fits to the bridge's camera frame.
 
     masks: mask backend (``geometric`` | ``ground_truth``; SAM 2 needs weights: use the graph);
-    fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; the rest as the nodes' defaults.
+    fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; rest_on_support: complete each
+    SQ down to what it rests on (:mod:`rgbsq.grasping.support`); the rest as the nodes' defaults.
     """
 
     def __init__(
@@ -129,6 +130,7 @@ class PipelineRounds:
         quality_scale_m: float = 0.005,
         depth_alignment: str = "none",
         min_depth_coverage: float = MIN_DEPTH_COVERAGE,
+        rest_on_support: bool = True,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -144,6 +146,7 @@ class PipelineRounds:
         self.quality_scale_m = quality_scale_m
         self.depth_alignment = depth_alignment
         self.min_depth_coverage = min_depth_coverage
+        self.rest_on_support = rest_on_support
         self.perception = PerceptionPipeline.from_names(
             "sensor",
             masks,
@@ -196,7 +199,10 @@ class PipelineRounds:
         t2 = time.perf_counter()
         objects = tuple(
             scene_objects_from_fits(
-                fitted, camera_position=camera, quality_scale_m=self.quality_scale_m
+                fitted,
+                camera_position=camera,
+                quality_scale_m=self.quality_scale_m,
+                floor_z=float(cell.source_bin.T_world_bin[2, 3]) if self.rest_on_support else None,
             )
         )
         counts = {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds}

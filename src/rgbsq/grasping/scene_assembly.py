@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from rgbsq.fitting.refine import QUALITY_SCALE_M, quality_per_point
+from rgbsq.grasping.support import SupportConfig, rest_on_support
 from rgbsq.grasping.types import BinGeometry, SceneObject, SurfaceQuality
 from rgbsq.sim.config import BinConfig
 from rgbsq.sq import Superquadric
@@ -30,13 +31,24 @@ def scene_objects_from_fits(
     camera_position: np.ndarray | None = None,
     quality_scale_m: float = QUALITY_SCALE_M,
     n_quality_samples: int = 1000,
+    floor_z: float | None = None,
+    support: SupportConfig | None = None,
 ) -> list[SceneObject]:
     """SceneObjects of (instance_id, SQ in world, observed cloud (N, 3) in world) triples.
 
     camera_position: (3,) camera centre in the world [m]; None scores every sample.
+    floor_z: height of the bin floor's top [m]; given with ``camera_position``, each SQ is first
+    completed down to what it rests on (:func:`rgbsq.grasping.support.rest_on_support`) and
+    the added, never observed part is left out of the quality.
     """
+    fits = list(fits)
+    observed_above = [-np.inf] * len(fits)
+    if floor_z is not None and camera_position is not None and fits:
+        supported = rest_on_support(fits, floor_z, camera_position, support)
+        fits = [(i, s.sq, c) for (i, _sq, c), s in zip(fits, supported, strict=True)]
+        observed_above = [s.observed_above_z for s in supported]
     objects = []
-    for instance_id, sq, cloud in fits:
+    for (instance_id, sq, cloud), observed_above_z in zip(fits, observed_above, strict=True):
         cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
         cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
         quality = None
@@ -44,6 +56,9 @@ def scene_objects_from_fits(
             points, scores = quality_per_point(
                 sq, cloud, n_samples=n_quality_samples, scale=quality_scale_m
             )
+            observed = points[:, 2] >= observed_above_z
+            if observed.sum() >= 16:
+                points, scores = points[observed], scores[observed]
             if camera_position is not None:
                 to_camera = np.asarray(camera_position, dtype=float) - points
                 facing = np.einsum("ij,ij->i", sq.normals(points), to_camera) > 0.0

@@ -82,7 +82,8 @@ cell_controller:
     plan_timeout_s: 120.0
     # a sim service answer, and the acceptance of an action goal [s]
     service_timeout_s: 10.0
-    # wait for an action result beyond the trajectory duration [s]
+    # wait for an action result beyond the trajectory duration, and beyond its last feedback
+    # (a simulator slowed by a loaded CPU keeps sending feedback; a dead one does not) [s]
     action_margin_s: 10.0
     # one wait_for_service / wait_for_server before a retry [s]
     wait_for_server_s: 2.0

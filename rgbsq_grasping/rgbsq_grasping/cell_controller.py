@@ -111,7 +111,11 @@ _FLOAT_PARAMS = {
         "falling, rolling or sliding off a finger) before the pick counts as failed [s]",
         (0.0, 30.0),
     ),
-    "action_margin_s": (10.0, "wait for an action result beyond its duration [s]", (0.5, 600.0)),
+    "action_margin_s": (
+        10.0,
+        "wait for an action result beyond its duration, and beyond its last feedback [s]",
+        (0.5, 600.0),
+    ),
     "wait_for_server_s": (2.0, "one wait for a server before a retry [s]", (0.1, 60.0)),
     "unavailable_timeout_s": (
         120.0,
@@ -294,12 +298,18 @@ class CellController(Node):
         self._worker.start()
 
     # -- waiting helpers (worker thread only) --------------------------------------------------
-    def _wait(self, future, timeout_s: float, what: str):
+    def _wait(self, future, timeout_s: float, what: str, last_progress=None):
+        """The future's result, or Unavailable after ``timeout_s`` [s]; ``last_progress``: a
+        callable giving the time.monotonic() of the last feedback, each of which extends the
+        wait by action_margin_s (a slowed simulator or robot is not a dead one)."""
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
         deadline = time.monotonic() + timeout_s
         while not done.wait(0.05):
-            if self._stop.is_set() or time.monotonic() > deadline:
+            limit = deadline
+            if last_progress is not None and last_progress() is not None:
+                limit = max(deadline, last_progress() + self.p("action_margin_s"))
+            if self._stop.is_set() or time.monotonic() > limit:
                 raise Unavailable(f"{what}: no answer within {timeout_s:.1f} s")
         if future.exception() is not None:
             raise Unavailable(f"{what} failed: {future.exception()}")
@@ -333,11 +343,26 @@ class CellController(Node):
     def _action(self, client, goal, timeout_s: float, name: str):
         if not client.wait_for_server(timeout_sec=self.p("wait_for_server_s")):
             raise Unavailable(f"action {name} is not available")
-        handle = self._wait(client.send_goal_async(goal), self.p("service_timeout_s"), name)
+        progress: list[float] = []
+
+        def on_feedback(_msg) -> None:
+            progress.append(time.monotonic())
+            del progress[:-1]
+
+        handle = self._wait(
+            client.send_goal_async(goal, feedback_callback=on_feedback),
+            self.p("service_timeout_s"),
+            name,
+        )
         if not handle.accepted:
             return None
         try:
-            return self._wait(handle.get_result_async(), timeout_s, name)
+            return self._wait(
+                handle.get_result_async(),
+                timeout_s,
+                name,
+                last_progress=lambda: progress[-1] if progress else None,
+            )
         except Unavailable:
             handle.cancel_goal_async()
             raise

@@ -309,6 +309,13 @@ class PyBulletBridge(Node):
         speed = command.velocity[0] if len(command.velocity) else grp.SPEED_MAX_MPS
         force = command.effort[0] if len(command.effort) else 100.0
         result = ParallelGripperCommand.Result()
+
+        def feedback(knuckle: float) -> None:
+            state = JointState(
+                header=self._header(""), name=[grp.KNUCKLE_JOINT_NAME], position=[knuckle]
+            )
+            goal_handle.publish_feedback(ParallelGripperCommand.Feedback(state=state))
+
         with self._gripper_lock:
             try:
                 outcome = self.session.command_gripper(
@@ -316,6 +323,7 @@ class PyBulletBridge(Node):
                     speed_mps=min(max(speed, grp.SPEED_MIN_MPS), grp.SPEED_MAX_MPS),
                     force_n=min(max(force, grp.FORCE_MIN_N), grp.FORCE_MAX_N),
                     is_cancelled=lambda: goal_handle.is_cancel_requested,
+                    on_feedback=feedback,
                 )
             except Exception as error:
                 self.get_logger().error(f"gripper command failed: {error}")

@@ -51,13 +51,18 @@ def _records(path: Path) -> list[dict]:
     return [r for r in _lines(path) if not r.get("summary")]
 
 
-def _bridge(graph, n_objects: int = 3):
+def _bridge(graph, n_objects: int = 3, **parameters):
     return graph.start(
         NodeSpec(
             "rgbsq_sim_bridge",
             "pybullet_bridge",
             str(ROOT / "params" / "pybullet_bridge.yaml"),
-            {"initial_object_count": n_objects, "initial_seed": 0, "camera_rate_hz": 0.5},
+            {
+                "initial_object_count": n_objects,
+                "initial_seed": 0,
+                "camera_rate_hz": 0.5,
+                **parameters,
+            },
         )
     )
 
@@ -193,3 +198,21 @@ def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
     summary = next(r for r in _lines(log) if r.get("summary"))
     assert outcomes == ["no_grasp", "no_grasp"], (outcomes, controller.log_tail())
     assert summary["stop_reason"].startswith("no grasp left"), summary
+
+
+@pytest.mark.slow
+def test_a_slow_robot_that_reports_progress_is_not_timed_out(node_graph, tmp_path):
+    """The bridge runs at a quarter of real time (a loaded CPU, a slowed real arm): every
+    trajectory takes about 4x its duration, far beyond duration + action_margin_s (1 s). Its
+    feedback keeps coming, so the controller waits and the pick completes."""
+    log = tmp_path / "picks.jsonl"
+    _bridge(node_graph, n_objects=2, real_time_factor=0.25)
+    _standin(node_graph, unreachable_first=False)
+    controller = _controller(node_graph, log, max_attempts=1, action_margin_s=1.0)
+    assert wait_until(lambda: not controller.alive, 150.0), controller.log_tail()
+    records = _records(log)
+    assert records, controller.log_tail()
+    first = records[0]
+    assert "no answer" not in first["reason"], (first, controller.log_tail())
+    assert first["outcome"] in ("success", "failed"), first
+    assert first["timings"]["motion"] > 4.0, first  # it did move through the whole pick

@@ -264,9 +264,11 @@ class SimSession:
         speed_mps: float = grp.SPEED_MAX_MPS,
         force_n: float = 100.0,
         is_cancelled: Callable[[], bool] = lambda: False,
+        on_feedback: Callable[[float], None] | None = None,
     ) -> GripperOutcome:
         """Move the fingers to the gap of ``knuckle_rad``; ends reached, stalled on an object,
-        cancelled, or after ``gripper_timeout_s`` of simulated time."""
+        cancelled, or after ``gripper_timeout_s`` of simulated time. ``on_feedback(knuckle
+        [rad])`` is called about every 50 ms of wall time while the fingers move."""
         if not np.isfinite(knuckle_rad) or not 0.0 <= knuckle_rad <= grp.KNUCKLE_MAX_RAD:
             raise InvalidInputError(
                 f"gripper position {knuckle_rad} rad outside [0, {grp.KNUCKLE_MAX_RAD}]"
@@ -279,12 +281,17 @@ class SimSession:
             start = self._sim_time
         try:
             cancelled = stalled = reached = False
+            last_feedback = time.monotonic()
             while True:
                 time.sleep(0.002)
                 with self._lock:
                     elapsed = self._sim_time - start
                     reached = self.cell.robot.gripper_at_target(tol_m=0.001)
                     stalled = elapsed > 0.1 and self.cell.robot.gripper_stalled()
+                    knuckle_now = self.cell.robot.gripper_knuckle()
+                if on_feedback is not None and time.monotonic() - last_feedback > 0.05:
+                    on_feedback(float(knuckle_now))
+                    last_feedback = time.monotonic()
                 if reached or stalled or elapsed > self.config.gripper_timeout_s:
                     break
                 if is_cancelled() or self._stop.is_set():

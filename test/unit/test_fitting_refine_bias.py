@@ -135,3 +135,60 @@ def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
     x, c = prob.solve_batch(x0.copy(), R0, x0, 10)
     assert np.all(c < 0.2 * c0)
     assert np.allclose(c, prob.robust_cost(prob.residuals_batch(x, R0, x0)))
+
+
+# ((scales, shapes), view seed, start draw): isolated noisy views where a far start
+# (scales off by up to e^±0.8, exponents (0.7, 1), 35° turn, ~1 cm shift) converges to the truth
+# only if its hypothesis survives the screen; with 5 screen iterations it was dropped in each
+SCREEN_CASES = [
+    (((0.025, 0.025, 0.06), (0.2, 1.0)), 4, 0),
+    (((0.04, 0.03, 0.05), (1.4, 0.6)), 4, 2),
+    (((0.019, 0.044, 0.03), (0.43, 1.9)), 1, 1),
+]
+
+
+def _far_start_fit(case, screen_iterations: int, polish_iterations: int) -> tuple:
+    """Fit as SceneFitter._post does (FitterConfig's screen/polish sizes) from a far start."""
+    from rgbsq.fitting.hypotheses import _turn_about
+    from rgbsq.fitting.optim_fitter import partial_starts
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    (scales, shapes), seed, draw = case
+    clouds, gts = _render([_object(scales, shapes, seed)], seed)
+    gt = gts[0]
+    rng = np.random.default_rng(seed * 10 + draw)
+    cloud = farthest_point_sample(clouds[0] + rng.normal(size=clouds[0].shape) * 1e-3, 512)
+    axis = rng.normal(size=3)
+    start = gt.replace(
+        scales=gt.scales * np.exp(rng.uniform(-0.8, 0.8, 3)),
+        shapes=np.array([0.7, 1.0]),
+        rotation=_turn_about(axis, np.radians(35)) @ gt.rotation,
+        translation=gt.translation + rng.normal(size=3) * 0.01,
+    )
+    cfg = FitterConfig()
+    fit = fit_superquadric(
+        cloud,
+        partial=True,
+        inits=network_hypotheses(start, extra=partial_starts(cloud, shapes=start.shapes)),
+        viewpoint=np.zeros(3),
+        prior_weight=cfg.refine_prior_weight,
+        fit_points=cfg.refine_points,
+        screen_points=cfg.screen_points,
+        screen_iterations=screen_iterations,
+        n_polish=cfg.n_polish,
+        polish_iterations=polish_iterations,
+        grid=cfg.refine_grid,
+        screen_grid=cfg.screen_grid,
+    )
+    return sq_errors(fit.superquadric, gt)
+
+
+@pytest.mark.parametrize("k", range(len(SCREEN_CASES)))
+def test_screen_keeps_a_slowly_converging_right_hypothesis(k) -> None:
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    cfg = FitterConfig()
+    e = _far_start_fit(SCREEN_CASES[k], cfg.screen_iterations, cfg.polish_iterations)
+    assert e.mte_mm < 2.0 and e.mre_deg < 5.0, e
+    old = _far_start_fit(SCREEN_CASES[k], 5, 10)  # the previous defaults lose it
+    assert old.mte_mm > 3.0 or old.mre_deg > 30.0, old

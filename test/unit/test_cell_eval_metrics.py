@@ -7,6 +7,7 @@ from rgbsq.cell import PickRecord
 from rgbsq.errors import ConfigError
 from rgbsq.evaluation import EvalOptions, match_by_centre, overall, scene_figures
 from rgbsq.evaluation.harness import scene_plan
+from rgbsq.evaluation.metrics import wilson_ci95
 from rgbsq.evaluation.plots import project
 from rgbsq.sim.config import CellConfig
 from rgbsq.sq import Superquadric
@@ -44,9 +45,21 @@ def test_scene_and_overall_figures():
     assert fig["mcd_mm2"] > 0
     run = overall([fig, dict(fig, mte_mm=None)], records)
     assert run["gsr"] == 0.5 and run["objects"] == 4 and run["mte_mm"] == pytest.approx(1.0)
+    low, high = run["gsr_ci95"]
+    assert low < run["gsr"] < high
     # oracle records carry no SQ errors
     oracle = [PickRecord(1, 5, {}, T, "success", "", tuple(fitted), dict(extra, oracle=True))]
     assert scene_figures(oracle, None, 2)["mre_deg"] is None
+
+
+def test_wilson_interval_matches_the_closed_form_and_handles_the_edges():
+    k, n, z = 37, 37, 1.959963984540054
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    assert wilson_ci95(k, n) == pytest.approx([centre - half, min(1.0, centre + half)])
+    assert wilson_ci95(37, 37)[0] == pytest.approx(0.906, abs=1e-3)  # all 37 picks held
+    assert wilson_ci95(0, 5)[0] == 0.0 and wilson_ci95(3, 0) is None
 
 
 def test_scene_plan_and_options():

@@ -5,6 +5,11 @@ dropped in the source bin; SQ errors (mRE [deg], mTE [mm], mCD [mm²], :mod:`rgb
 the first planning round of each scene (the full packed bin), each fitted SQ matched to the
 ground truth by nearest centre (Hungarian, at most ``max_match_m`` apart); time per pick is the
 mean of the attempted picks' perception / fitting / planning [wall s] and motion [robot s].
+
+The seed paper's GSR (Sec. IV-A: "successfully picked, transported, and placed objects" over "the
+total number of objects in the scene") is our clearance; our GSR divides by attempts instead.
+Both come with a 95 % Wilson score interval (``*_ci95``), so that runs and planners with few
+attempts (a cautious baseline) can be compared honestly.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.stats import binomtest
 
 from rgbsq.cell.records import TIME_KEYS, PickRecord
 from rgbsq.metrics import sq_errors
@@ -93,6 +99,14 @@ def scene_figures(
     return out
 
 
+def wilson_ci95(successes: int, trials: int) -> list[float] | None:
+    """95 % Wilson score interval [low, high] of ``successes`` / ``trials`` (None for 0 trials)."""
+    if trials <= 0:
+        return None
+    ci = binomtest(int(successes), int(trials)).proportion_ci(0.95, method="wilson")
+    return [float(ci.low), float(ci.high)]
+
+
 def overall(scenes: Sequence[Mapping[str, Any]], records: Sequence[PickRecord]) -> dict[str, Any]:
     """Run figures: GSR and clearance pooled over scenes, SQ errors averaged over scenes."""
     attempts = sum(s["attempts"] for s in scenes)
@@ -106,7 +120,9 @@ def overall(scenes: Sequence[Mapping[str, Any]], records: Sequence[PickRecord]) 
 
     return {
         "gsr": picks / attempts if attempts else None,
+        "gsr_ci95": wilson_ci95(picks, attempts),
         "clearance": placed / objects if objects else None,
+        "clearance_ci95": wilson_ci95(min(placed, objects), objects),
         "pushes": sum(int(s.get("pushes", 0)) for s in scenes),
         "mre_deg": mean_of("mre_deg"),
         "mte_mm": mean_of("mte_mm"),

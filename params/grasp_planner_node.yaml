@@ -18,6 +18,9 @@ grasp_planner_node:
     # complete each SQ whose axis is near vertical down to the bin floor or the object under it,
     # through space the camera cannot see (seen from above, an upright can is a floating disc)
     rest_on_support: true
+    # an instance whose points lie mostly inside a larger instance's SQ is a part of that object
+    # (the masks cut a U-channel or a mug along a crease): its points join the larger one
+    join_parts: true
     # pre-grasp standoff along -approach and lift height, both collision-checked [m]
     standoff_m: 0.10
     lift_m: 0.10

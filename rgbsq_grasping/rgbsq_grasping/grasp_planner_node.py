@@ -30,6 +30,7 @@ from visualization_msgs.msg import MarkerArray
 from rgbsq.geometry import as_transform, transform_points
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
+from rgbsq.grasping.parts import absorb_parts, joined_counts
 from rgbsq.grasping.scene_assembly import (
     MIN_DEPTH_COVERAGE,
     bin_geometry_from_config,
@@ -125,6 +126,14 @@ class GraspPlannerNode(Node):
                 description="complete each SQ whose axis is near vertical down to the bin floor "
                 "or the object under it, through space the camera cannot see (an upright can "
                 "seen from above is a floating disc otherwise); see rgbsq.grasping.support",
+            ),
+        )
+        self.declare_parameter(
+            "join_parts",
+            True,
+            d(
+                description="an instance whose points lie mostly inside a larger instance's SQ "
+                "is a part of it (a crease cut one object in two); see rgbsq.grasping.parts",
             ),
         )
         self.declare_parameter(
@@ -319,6 +328,9 @@ class GraspPlannerNode(Node):
                 f"#{s.instance_id}: {s.reason}" for s in fitted.statuses if not s.success
             )
             return
+        absorbed: dict[int, int] = {}
+        if self.get_parameter("join_parts").value:
+            fits, absorbed = absorb_parts(fits)
         floor_z = float(self.bin_geometry.T_world_bin[2, 3])
         objects = scene_objects_from_fits(
             fits,
@@ -327,19 +339,24 @@ class GraspPlannerNode(Node):
             floor_z=floor_z if self.get_parameter("rest_on_support").value else None,
         )
         planned = {o.instance_id: o.sq for o in objects}
-        for sq_msg in response.scene.superquadrics:  # the SQs the grasps were planned on
+        response.scene.superquadrics = [  # the SQs the grasps were planned on
+            m for m in response.scene.superquadrics if m.instance_id not in absorbed
+        ]
+        for sq_msg in response.scene.superquadrics:
             sq = planned.get(sq_msg.instance_id)
             if sq is not None:
                 sq_msg.pose = matrix_to_pose(as_transform(sq.rotation, sq.translation))
                 sq_msg.a1, sq_msg.a2, sq_msg.a3 = (float(v) for v in sq.scales)
+        counts = {
+            i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)
+            for i in clouds.instances
+        }
         measured = well_measured(
-            {
-                i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)
-                for i in clouds.instances
-            },
+            joined_counts(counts, absorbed),
             float(self.get_parameter("min_depth_coverage").value),
         )
-        wanted = [request.target_instance_id] if request.target_instance_id else measured
+        requested = absorbed.get(request.target_instance_id, request.target_instance_id)
+        wanted = [requested] if requested else measured
         targets = [i for i in wanted if i in measured]
         result = self.planner.plan(
             objects, self.T_world_base, self.bin_geometry, q_seed=self._q_current, targets=targets

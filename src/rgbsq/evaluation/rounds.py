@@ -116,7 +116,8 @@ class PipelineRounds:
 
     masks: mask backend (``geometric`` | ``ground_truth``; SAM 2 needs weights: use the graph);
     fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; rest_on_support: complete each
-    SQ down to what it rests on (:mod:`rgbsq.grasping.support`); the rest as the nodes' defaults.
+    SQ down to what it rests on (:mod:`rgbsq.grasping.support`); join_parts: join instances that
+    are parts of one object (:mod:`rgbsq.grasping.parts`); the rest as the nodes' defaults.
     """
 
     def __init__(
@@ -131,6 +132,7 @@ class PipelineRounds:
         depth_alignment: str = "none",
         min_depth_coverage: float = MIN_DEPTH_COVERAGE,
         rest_on_support: bool = True,
+        join_parts: bool = True,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -147,6 +149,7 @@ class PipelineRounds:
         self.depth_alignment = depth_alignment
         self.min_depth_coverage = min_depth_coverage
         self.rest_on_support = rest_on_support
+        self.join_parts = join_parts
         self.perception = PerceptionPipeline.from_names(
             "sensor",
             masks,
@@ -170,6 +173,7 @@ class PipelineRounds:
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
         from rgbsq.cell.oracle import source_bin_geometry
         from rgbsq.geometry import transform_points
+        from rgbsq.grasping.parts import absorb_parts, joined_counts
         from rgbsq.grasping.scene_assembly import scene_objects_from_fits, well_measured
         from rgbsq.perception.camera import CameraIntrinsics
 
@@ -196,6 +200,9 @@ class PipelineRounds:
             for f in fits
             if f.superquadric is not None
         ]
+        absorbed: dict[int, int] = {}
+        if self.join_parts:
+            fitted, absorbed = absorb_parts(fitted)
         t2 = time.perf_counter()
         objects = tuple(
             scene_objects_from_fits(
@@ -205,7 +212,10 @@ class PipelineRounds:
                 floor_z=float(cell.source_bin.T_world_bin[2, 3]) if self.rest_on_support else None,
             )
         )
-        counts = {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds}
+        counts = joined_counts(
+            {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds},
+            absorbed,
+        )
         result = self.planner.plan(
             list(objects),
             np.asarray(cell.T_world_base, dtype=float),

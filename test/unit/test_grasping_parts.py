@@ -1,0 +1,64 @@
+"""absorb_parts: instances cut from one object are joined; neighbours stay apart."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rgbsq.grasping.parts import absorb_parts, joined_counts, share_inside
+from rgbsq.sq import Superquadric
+
+
+def _box(centre, half) -> Superquadric:
+    return Superquadric(half, [0.1, 0.1], np.eye(3), centre)
+
+
+def _face_points(sq: Superquadric, n: int = 800) -> np.ndarray:
+    return sq.sample_surface(n)
+
+
+def test_a_side_wall_cut_off_a_channel_joins_the_body():
+    body = _box([0.0, 0.0, 0.03], [0.03, 0.02, 0.03])  # the channel's SQ (its bounding shape)
+    wall = _box([0.0, 0.018, 0.03], [0.03, 0.002, 0.03])  # its side wall, cut off by a crease
+    body_cloud = _face_points(body)[_face_points(body)[:, 1] < 0.015]
+    wall_cloud = _face_points(wall)
+    neighbour = _box([0.0, 0.08, 0.03], [0.03, 0.02, 0.03])
+    fits = [(1, wall, wall_cloud), (2, body, body_cloud), (3, neighbour, _face_points(neighbour))]
+    joined, absorbed = absorb_parts(fits)
+    assert absorbed == {1: 2}
+    assert [i for i, _sq, _c in joined] == [2, 3]
+    host = next(f for f in joined if f[0] == 2)
+    assert host[1] is body and len(host[2]) == len(body_cloud) + len(wall_cloud)
+
+
+def test_touching_neighbours_are_not_parts_of_each_other():
+    a = _box([0.0, 0.0, 0.03], [0.03, 0.02, 0.03])
+    b = _box([0.0, 0.041, 0.02], [0.02, 0.02, 0.02])  # 1 mm gap, smaller
+    joined, absorbed = absorb_parts([(1, a, _face_points(a)), (2, b, _face_points(b))])
+    assert absorbed == {} and len(joined) == 2
+    assert 0.0 < share_inside(a, _face_points(b), 0.004) < 0.6
+
+
+def test_parts_of_parts_end_in_the_outermost_host():
+    outer = _box([0.0, 0.0, 0.04], [0.05, 0.05, 0.04])
+    middle = _box([0.0, 0.0, 0.04], [0.03, 0.03, 0.03])
+    inner = _box([0.0, 0.0, 0.04], [0.01, 0.01, 0.01])
+    fits = [
+        (1, inner, _face_points(inner)),
+        (2, middle, _face_points(middle)),
+        (3, outer, _face_points(outer)),
+    ]
+    joined, absorbed = absorb_parts(fits)
+    assert absorbed == {1: 3, 2: 3} and [f[0] for f in joined] == [3]
+
+
+def test_joined_counts_add_the_parts_to_their_hosts():
+    counts = {1: (100, 400), 2: (50, 60), 3: (10, 20)}
+    assert joined_counts(counts, {2: 1}) == {1: (150, 460), 3: (10, 20)}
+
+
+def test_bad_thresholds_are_refused():
+    with pytest.raises(ValueError):
+        absorb_parts([], min_share=0.0)
+    with pytest.raises(ValueError):
+        absorb_parts([], inside_tol=-1.0)

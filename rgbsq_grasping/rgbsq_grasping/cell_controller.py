@@ -169,6 +169,11 @@ _BOOL_PARAMS = {
     ),
     "record_ground_truth": (True, "store the true SQs in each pick record (evaluation)"),
     "go_home": (True, "move to the home joints at the start and end of a run"),
+    "clear_view_after_failure": (
+        True,
+        "after a round that leaves the arm over the source bin (failed, pushed, error), move to "
+        "the home joints before the next image, so the arm hides nothing",
+    ),
 }
 
 
@@ -535,6 +540,8 @@ class CellController(Node):
                 blocked.clear()
             elif record.outcome in ("skipped", "failed") and record.instance:
                 blocked.add(record.instance)
+            if record.outcome in ("failed", "pushed", "error"):
+                self._clear_view()
         if self.p("go_home"):
             try:
                 self._move_to(np.array(self.p("home")))
@@ -550,6 +557,19 @@ class CellController(Node):
         if final is not None:
             summary["source_left"], summary["target_count"] = final
         self._publish_summary(summary)
+
+    def _clear_view(self) -> None:
+        """Move to the home joints (out of the camera's view) when clear_view_after_failure:
+        a failed pick, a push or an error leaves the arm above the source bin, where it hides
+        the very object it just dropped or pushed from the next image."""
+        if not self.p("clear_view_after_failure"):
+            return
+        try:
+            ok, why, _duration = self._move_to(np.array(self.p("home")))
+        except Unavailable as error:
+            ok, why = False, str(error)
+        if not ok:
+            self.get_logger().warn(f"could not clear the camera's view: {why}")
 
     def _plan(self, target: int):
         """(success, message, candidates [(T, width, instance)], scene dicts, timings, gt)."""

@@ -4,7 +4,8 @@ The real grasp_planner_node needs the perception nodes (detect_instances), which
 yet; this serves PlanGrasp from the simulator's true SQs (sim/get_object_poses) with the planner
 core (rgbsq.cell.oracle). With ``-p unreachable_first:=true`` it puts an unreachable grasp
 (1.5 m beyond the robot) first, so the controller must skip it; with ``-p no_grasps:=true`` it
-answers "nothing reachable" (with the scene), so the controller must fall back to pushing;
+answers "nothing reachable" (with the scene, and whether the arm was at home when asked), so
+the controller must fall back to pushing;
 with ``-p sees_nothing:=true`` it answers "no objects detected" although objects are left.
 """
 
@@ -98,7 +99,9 @@ class StandIn(Node):
             grasps.insert(0, self._candidate(T, 0.04, grasps[0].target_instance_id, header))
         response.timings = [StageTiming(stage="planning", seconds=time.perf_counter() - t0)]
         if not grasps or self.get_parameter("no_grasps").value:
-            response.success, response.message = False, "nothing reachable"
+            at_home = self.q is not None and np.max(np.abs(self.q - ur5e.Q_HOME)) < 0.01
+            response.success = False
+            response.message = f"nothing reachable (arm {'at' if at_home else 'away from'} home)"
             return response
         response.success, response.message = True, "stand-in: ground-truth SQs"
         response.grasp, response.alternatives = grasps[0], grasps[1:]

@@ -166,6 +166,8 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     # no third push in a row; two answers "no grasp" with nothing moved in between end the run
     assert outcomes[2:] == ["no_grasp", "no_grasp"], outcomes
     assert summary["attempts"] == 0 and summary["stop_reason"].startswith("no grasp left"), summary
+    # after each push the arm went home, out of the camera's view, before the next plan
+    assert all("arm at home" in r["reason"] for r in records[2:]), [r["reason"] for r in records]
     moves = []
     for before, after in itertools.pairwise(records[:3]):
         push = before["extra"]["push"]

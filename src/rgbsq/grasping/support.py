@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from rgbsq.errors import ConfigError
-from rgbsq.sq import Superquadric
+from rgbsq.sq import InvalidSuperquadricError, Superquadric
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def stretched_down(sq: Superquadric, axis: int, height: float) -> Superquadric:
     return sq.replace(scales=scales, translation=sq.translation + down * (0.5 * height / cz))
 
 
-def _under_footprint(sq: Superquadric, axis: int, points: np.ndarray) -> np.ndarray:
+def _under_footprint(sq: Superquadric, points: np.ndarray) -> np.ndarray:
     """Mask (N,) of ``points`` (N, 3) whose horizontal position lies inside the SQ's
     cross-section (each point moved along world z to the SQ's centre height)."""
     if len(points) == 0:
@@ -178,7 +178,7 @@ def rest_on_support(
         others = [np.vstack([samples[j], clouds[j]]) for j in range(len(fits)) if j != k]
         below = np.vstack(others) if others else np.zeros((0, 3))
         below = below[below[:, 2] < bottom]
-        below = below[_under_footprint(sq, axis, below)]
+        below = below[_under_footprint(sq, below)]
         support = max(float(floor_z), float(below[:, 2].max()) if len(below) else -np.inf)
         gap = bottom - support
         chosen = SupportedSQ(sq, 0.0, -np.inf, support)
@@ -187,7 +187,10 @@ def rest_on_support(
                 height = fraction * gap
                 if height < cfg.min_gap:
                     break
-                candidate = stretched_down(sq, axis, height)
+                try:
+                    candidate = stretched_down(sq, axis, height)
+                except InvalidSuperquadricError:  # beyond the SQ's scale range: leave it
+                    break
                 pts = candidate.sample_surface(cfg.n_samples)
                 added = pts[pts[:, 2] < bottom]
                 share = _seen_through_share(

@@ -78,13 +78,9 @@ class FitterConfig:
     # screened together (batched LM on screen_points points), the best n_polish refined
     hypotheses: bool = True
     screen_points: int = 96
-    # the screen decides which hypotheses survive: after 5 LM iterations it ranked poorly (the
-    # best-after-polish start came 1st in only 43 of 150 unseen pairs); 8
-    # screen + 6 polish iterations cost 5-10 % less CPU than 5 + 10 and took the unseen means from
-    # 16.0 / 6.30 / 150.7 to 14.7 / 5.96 / 150.0 (mRE deg / mTE mm / mCD mm^2, 500 pairs)
-    screen_iterations: int = 8
+    screen_iterations: int = 5
     n_polish: int = 3
-    polish_iterations: int = 6  # > 0: batched LM polish of the survivors; 0: scipy each
+    polish_iterations: int = 10  # > 0: batched LM polish of the survivors; 0: scipy each
     refine_grid: tuple[int, int] = (13, 22)  # (η, ω) counts of the coverage samples
     screen_grid: tuple[int, int] = (9, 12)
     pca_all_depths: bool = False

@@ -49,8 +49,9 @@ cell_controller:
     # Nothing moved in between: with noise-free depth the answer repeats, but a noisy camera's
     # next image may show a grasp (ToF, ideal: 2 stopped a ToF scene after 3 of 14 picks)
     max_no_grasp_in_a_row: 4
-    # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never)
-    max_pushes_in_a_row: 2
+    # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never);
+    # a push may move an object only a few mm (a cup dragged by its rim), so 3 rather than 2
+    max_pushes_in_a_row: 3
     # --- pick geometry ---------------------------------------------------------------------------
     # pre-grasp distance along -approach [m]
     standoff: 0.10

@@ -143,7 +143,7 @@ _INT_PARAMS = {
     ),
     "reset_object_count": (10, "objects of that reset", (0, 40)),
     "max_pushes_in_a_row": (
-        2,
+        3,
         "when no grasp is left, push an object off a wall / neighbour up to this often in a row "
         "(0 = never)",
         (0, 10),

@@ -32,7 +32,7 @@ def _add_options(p: argparse.ArgumentParser, scenes: int) -> None:
     p.add_argument("--time-budget-s", type=float, default=1100.0, help="wall time for all scenes")
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
     p.add_argument(
-        "--max-pushes", type=int, default=2,
+        "--max-pushes", type=int, default=3,
         help="pushes in a row when no grasp is left (0 = never push)",
     )  # fmt: skip
     p.add_argument(

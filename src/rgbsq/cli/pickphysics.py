@@ -53,7 +53,7 @@ def register(sub) -> None:
     p.add_argument("--planner", choices=("sq", "obb", "centroid"), default="sq")
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
     p.add_argument(
-        "--max-pushes", type=int, default=2,
+        "--max-pushes", type=int, default=3,
         help="wall pushes in a row when no grasp is left (0 = never push)",
     )  # fmt: skip
     p.add_argument(

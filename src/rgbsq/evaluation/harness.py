@@ -55,7 +55,7 @@ class EvalOptions:
     mode: str = "auto"
     time_budget_s: float = 1100.0
     max_attempts: int = 25
-    max_pushes: int = 2
+    max_pushes: int = 3
     snapshot: bool = False
     fitting_method: str = ""
 

@@ -50,7 +50,7 @@ class PickPhysicsOptions:
     max_attempts: int = 25
     max_consecutive_failures: int = 4
     observed_clouds: bool = True
-    max_pushes_in_a_row: int = 2
+    max_pushes_in_a_row: int = 3
     perception: str = "oracle"
     depth_noise: str = "ideal"
     masks: str = "geometric"

@@ -14,6 +14,8 @@ def _bench_plan(args: argparse.Namespace) -> int:
     from rgbsq.grasping import GraspPlanner
     from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
     from rgbsq.grasping.demo_scene import demo_scene
+    from rgbsq.grasping.parts import absorb_parts
+    from rgbsq.grasping.support import rest_on_support
 
     planner = {"sq": GraspPlanner, "obb": OBBPlanner, "centroid": CentroidPlanner}[args.planner]()
     scenes = [demo_scene(args.objects, seed=s) for s in range(args.scenes)]
@@ -23,9 +25,19 @@ def _bench_plan(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     for r in range(args.repeats):
         objects, bin_geometry, T_world_base = scenes[r % len(scenes)]
+        # the planner node's scene assembly before planning: parts, support (rgbsq.grasping)
+        fits = [(o.instance_id, o.sq, o.cloud) for o in objects]
+        camera = bin_geometry.T_world_bin[:3, 3] + np.array([0.0, 0.0, 0.69])
+        t = time.perf_counter()
+        fits, _ = absorb_parts(fits)
+        t_parts = time.perf_counter()
+        rest_on_support(fits, float(bin_geometry.T_world_bin[2, 3]), camera)
+        t_support = time.perf_counter()
         res = planner.plan(objects, T_world_base, bin_geometry)
-        for k, v in res.timings_ms.items():
+        assembly = {"parts": 1e3 * (t_parts - t), "support": 1e3 * (t_support - t_parts)}
+        for k, v in {**assembly, **res.timings_ms}.items():
             per_stage.setdefault(k, []).append(v)
+        per_stage["total"][-1] += assembly["parts"] + assembly["support"]
         counts["n_candidates"].append(res.n_candidates)
         counts["n_evaluated"].append(res.n_evaluated)
         counts["n_ranked"].append(len(res.ranked))

@@ -30,12 +30,10 @@ from visualization_msgs.msg import MarkerArray
 from rgbsq.geometry import as_transform, transform_points
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
-from rgbsq.grasping.parts import absorb_parts, joined_counts
 from rgbsq.grasping.scene_assembly import (
     MIN_DEPTH_COVERAGE,
     bin_geometry_from_config,
-    scene_objects_from_fits,
-    well_measured,
+    planning_inputs,
 )
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import (
@@ -328,16 +326,21 @@ class GraspPlannerNode(Node):
                 f"#{s.instance_id}: {s.reason}" for s in fitted.statuses if not s.success
             )
             return
-        absorbed: dict[int, int] = {}
-        if self.get_parameter("join_parts").value:
-            fits, absorbed = absorb_parts(fits)
-        floor_z = float(self.bin_geometry.T_world_bin[2, 3])
-        objects = scene_objects_from_fits(
+        scene = planning_inputs(
             fits,
-            camera_position=T_world_camera[:3, 3],
+            {
+                i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)
+                for i in clouds.instances
+            },
+            T_world_camera[:3, 3],
+            float(self.bin_geometry.T_world_bin[2, 3])
+            if self.get_parameter("rest_on_support").value
+            else None,
+            join_parts=bool(self.get_parameter("join_parts").value),
             quality_scale_m=float(self.get_parameter("quality_scale_m").value),
-            floor_z=floor_z if self.get_parameter("rest_on_support").value else None,
+            min_coverage=float(self.get_parameter("min_depth_coverage").value),
         )
+        objects, measured, absorbed = scene.objects, scene.targets, scene.absorbed
         planned = {o.instance_id: o.sq for o in objects}
         response.scene.superquadrics = [  # the SQs the grasps were planned on
             m for m in response.scene.superquadrics if m.instance_id not in absorbed
@@ -347,14 +350,6 @@ class GraspPlannerNode(Node):
             if sq is not None:
                 sq_msg.pose = matrix_to_pose(as_transform(sq.rotation, sq.translation))
                 sq_msg.a1, sq_msg.a2, sq_msg.a3 = (float(v) for v in sq.scales)
-        counts = {
-            i.instance_id: (len(clouds_world[i.instance_id]), i.mask_area)
-            for i in clouds.instances
-        }
-        measured = well_measured(
-            joined_counts(counts, absorbed),
-            float(self.get_parameter("min_depth_coverage").value),
-        )
         requested = absorbed.get(request.target_instance_id, request.target_instance_id)
         wanted = [requested] if requested else measured
         targets = [i for i in wanted if i in measured]

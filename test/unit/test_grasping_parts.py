@@ -62,3 +62,28 @@ def test_bad_thresholds_are_refused():
         absorb_parts([], min_share=0.0)
     with pytest.raises(ValueError):
         absorb_parts([], inside_tol=-1.0)
+
+
+def test_planning_inputs_join_complete_and_pick_targets_like_the_node():
+    from rgbsq.grasping.scene_assembly import planning_inputs
+
+    body = _box([0.0, 0.0, 0.03], [0.03, 0.02, 0.03])
+    wall = _box([0.0, 0.018, 0.03], [0.03, 0.002, 0.03])
+    disc = Superquadric([0.03, 0.03, 0.005], [0.1, 1.0], np.eye(3), [0.2, 0.0, 0.075])
+    top = disc.sample_surface(2000)
+    fits = [
+        (1, wall, _face_points(wall)),
+        (2, body, _face_points(body)[_face_points(body)[:, 1] < 0.015]),
+        (3, disc, top[top[:, 2] > 0.078]),
+    ]
+    # the wall's pixels count for the body; the disc is too thinly measured to be a target
+    counts = {1: (800, 900), 2: (100, 900), 3: (10, 1000)}
+    scene = planning_inputs(fits, counts, np.array([0.1, 0.0, 0.7]), floor_z=0.0)
+    assert scene.absorbed == {1: 2}
+    assert [o.instance_id for o in scene.objects] == [2, 3]
+    assert scene.targets == [2]  # (100 + 800) / (900 + 900) >= 0.3; the disc 10 / 1000 is not
+    disc_done = scene.objects[1].sq
+    assert disc_done.sample_surface(2000)[:, 2].min() == pytest.approx(0.0, abs=2e-3)
+    plain = planning_inputs(fits, None, np.array([0.1, 0.0, 0.7]), None, join_parts=False)
+    assert plain.absorbed == {} and plain.targets == [1, 2, 3]
+    assert plain.objects[2].sq is disc

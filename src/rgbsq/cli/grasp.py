@@ -14,30 +14,31 @@ def _bench_plan(args: argparse.Namespace) -> int:
     from rgbsq.grasping import GraspPlanner
     from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
     from rgbsq.grasping.demo_scene import demo_scene
-    from rgbsq.grasping.parts import absorb_parts
-    from rgbsq.grasping.support import rest_on_support
+    from rgbsq.grasping.scene_assembly import planning_inputs
+    from rgbsq.sim.config import CellConfig
 
     planner = {"sq": GraspPlanner, "obb": OBBPlanner, "centroid": CentroidPlanner}[args.planner]()
     scenes = [demo_scene(args.objects, seed=s) for s in range(args.scenes)]
+    camera = np.asarray(CellConfig().camera.position, dtype=float)
     planner.plan(scenes[0][0], scenes[0][2], scenes[0][1])  # warm-up (imports, caches)
     per_stage: dict[str, list[float]] = {}
     counts = {"n_candidates": [], "n_evaluated": [], "n_ranked": [], "found": []}
     t0 = time.perf_counter()
     for r in range(args.repeats):
         objects, bin_geometry, T_world_base = scenes[r % len(scenes)]
-        # the planner node's scene assembly before planning: parts, support (rgbsq.grasping)
-        fits = [(o.instance_id, o.sq, o.cloud) for o in objects]
-        camera = bin_geometry.T_world_bin[:3, 3] + np.array([0.0, 0.0, 0.69])
+        # the planner node's scene assembly (parts, support, quality, targets), then the plan
         t = time.perf_counter()
-        fits, _ = absorb_parts(fits)
-        t_parts = time.perf_counter()
-        rest_on_support(fits, float(bin_geometry.T_world_bin[2, 3]), camera)
-        t_support = time.perf_counter()
-        res = planner.plan(objects, T_world_base, bin_geometry)
-        assembly = {"parts": 1e3 * (t_parts - t), "support": 1e3 * (t_support - t_parts)}
-        for k, v in {**assembly, **res.timings_ms}.items():
+        scene = planning_inputs(
+            [(o.instance_id, o.sq, o.cloud) for o in objects],
+            None,
+            camera,
+            float(bin_geometry.T_world_bin[2, 3]),
+        )
+        assembly_ms = 1e3 * (time.perf_counter() - t)
+        res = planner.plan(scene.objects, T_world_base, bin_geometry)
+        for k, v in {"assembly": assembly_ms, **res.timings_ms}.items():
             per_stage.setdefault(k, []).append(v)
-        per_stage["total"][-1] += assembly["parts"] + assembly["support"]
+        per_stage["total"][-1] += assembly_ms
         counts["n_candidates"].append(res.n_candidates)
         counts["n_evaluated"].append(res.n_evaluated)
         counts["n_ranked"].append(len(res.ranked))

@@ -173,8 +173,7 @@ class PipelineRounds:
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
         from rgbsq.cell.oracle import source_bin_geometry
         from rgbsq.geometry import transform_points
-        from rgbsq.grasping.parts import absorb_parts, joined_counts
-        from rgbsq.grasping.scene_assembly import scene_objects_from_fits, well_measured
+        from rgbsq.grasping.scene_assembly import planning_inputs
         from rgbsq.perception.camera import CameraIntrinsics
 
         cell = session.config.cell
@@ -200,28 +199,23 @@ class PipelineRounds:
             for f in fits
             if f.superquadric is not None
         ]
-        absorbed: dict[int, int] = {}
-        if self.join_parts:
-            fitted, absorbed = absorb_parts(fitted)
         t2 = time.perf_counter()
-        objects = tuple(
-            scene_objects_from_fits(
-                fitted,
-                camera_position=camera,
-                quality_scale_m=self.quality_scale_m,
-                floor_z=float(cell.source_bin.T_world_bin[2, 3]) if self.rest_on_support else None,
-            )
-        )
-        counts = joined_counts(
+        scene = planning_inputs(
+            fitted,
             {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds},
-            absorbed,
+            camera,
+            float(cell.source_bin.T_world_bin[2, 3]) if self.rest_on_support else None,
+            join_parts=self.join_parts,
+            quality_scale_m=self.quality_scale_m,
+            min_coverage=self.min_depth_coverage,
         )
+        objects = tuple(scene.objects)
         result = self.planner.plan(
             list(objects),
             np.asarray(cell.T_world_base, dtype=float),
             source_bin_geometry(cell),
             q_seed=q_seed,
-            targets=well_measured(counts, self.min_depth_coverage),
+            targets=scene.targets,
         )
         t3 = time.perf_counter()
         return RoundPlan(

@@ -16,10 +16,12 @@ the far side take the quality of the nearest scored sample (see the quality gate
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rgbsq.fitting.refine import QUALITY_SCALE_M, quality_per_point
+from rgbsq.grasping.parts import absorb_parts, joined_counts
 from rgbsq.grasping.support import SupportConfig, rest_on_support
 from rgbsq.grasping.types import BinGeometry, SceneObject, SurfaceQuality
 from rgbsq.sim.config import BinConfig
@@ -88,6 +90,41 @@ def well_measured(
     if not 0.0 <= min_coverage <= 1.0:
         raise ValueError(f"min_coverage must be in [0, 1], got {min_coverage}")
     return [i for i, (n, area) in counts.items() if area <= 0 or n >= min_coverage * area]
+
+
+@dataclass(frozen=True)
+class PlanningInputs:
+    """What the planner plans on: ``objects`` (SceneObjects, world frame), ``targets`` (the
+    instance ids that may be grasped) and ``absorbed`` ({part id: host id}, see
+    :mod:`rgbsq.grasping.parts`)."""
+
+    objects: list[SceneObject]
+    targets: list[int]
+    absorbed: dict[int, int] = field(default_factory=dict)
+
+
+def planning_inputs(
+    fits: Sequence[tuple[int, Superquadric, np.ndarray]],
+    counts: dict[int, tuple[int, int]] | None,
+    camera_position: np.ndarray,
+    floor_z: float | None,
+    join_parts: bool = True,
+    quality_scale_m: float = QUALITY_SCALE_M,
+    min_coverage: float = MIN_DEPTH_COVERAGE,
+) -> PlanningInputs:
+    """The planner node's scene assembly, in one place: join parts (``join_parts``), complete
+    each SQ down to its support (``floor_z`` not None), score the quality, and keep as targets
+    the instances whose depth covers their mask (``counts``: id -> (measured points, mask area
+    [px]); None = every instance is a target)."""
+    fits, absorbed = absorb_parts(fits) if join_parts else (list(fits), {})
+    objects = scene_objects_from_fits(
+        fits, camera_position=camera_position, quality_scale_m=quality_scale_m, floor_z=floor_z
+    )
+    if counts is None:
+        targets = [o.instance_id for o in objects]
+    else:
+        targets = well_measured(joined_counts(counts, absorbed), min_coverage)
+    return PlanningInputs(objects, targets, absorbed)
 
 
 def bin_geometry_from_config(bin_config: BinConfig) -> BinGeometry:

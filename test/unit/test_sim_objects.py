@@ -76,3 +76,17 @@ def test_random_urdfs_set():
     s = objs[123]
     assert s.name == "random_urdfs/123" and s.urdf_path.endswith("123.urdf")
     assert s.vertices.shape[1] == 3 and 0.01 < s.extents.max() < 0.2
+
+
+def test_collision_parts_stay_inside_the_drawn_object():
+    """A collision hull that sticks out of the rendered mesh makes the gripper stall on air."""
+    for s in get_object_set("builtin"):
+        if not s.collision_parts:
+            continue
+        centre_xy = (s.vertices[:, :2].max(axis=0) + s.vertices[:, :2].min(axis=0)) / 2.0
+        drawn_radius = np.linalg.norm(s.vertices[:, :2] - centre_xy, axis=1).max()
+        for part in s.collision_parts:
+            radius = np.linalg.norm(part[:, :2] - centre_xy, axis=1).max()
+            assert radius <= drawn_radius + 5e-4, (s.name, radius, drawn_radius)
+            assert part[:, 2].min() >= s.vertices[:, 2].min() - 5e-4, s.name
+            assert part[:, 2].max() <= s.vertices[:, 2].max() + 5e-4, s.name

@@ -105,11 +105,17 @@ def _cup(name, radius, height, wall, color, density=1100.0) -> ObjectSpec:
          (radius - wall, floor), (0, floor)], float)  # fmt: skip
     render = meshes.revolve(profile, 40)
     parts = [meshes.revolve(np.array([(0, 0), (radius, 0), (radius, floor), (0, floor)]), 16)[0]]
-    n = 8
-    seg = 2 * np.pi * radius / n * 1.15
+    # The wall is a 16-gon of boxes inscribed in the visual radius: outer corners on the circle,
+    # faces at most r (1 - cos(pi/16)) = 2 % inside it, inner corners overlapping so there are no
+    # gaps. (Boxes longer than the chord made corners stick out 3.4 mm beyond the drawn cup, and
+    # the 2F-85 pads stalled on them.)
+    n = 16
+    half_angle = np.pi / n
+    seg = 2 * radius * np.sin(half_angle)
+    face = radius * np.cos(half_angle)
     for k in range(n):
         th = 2 * np.pi * k / n
-        Vb, _ = meshes.box_mesh((wall, seg, height - floor), (radius - wall / 2, 0, 0))
+        Vb, _ = meshes.box_mesh((wall, seg, height - floor), (face - wall / 2, 0, 0))
         c, s = np.cos(th), np.sin(th)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
         parts.append(Vb @ R.T + [0, 0, floor + (height - floor) / 2])

@@ -86,3 +86,36 @@ def test_scene_share_follows_the_object_counts():
     assert scene_share(300.0, [5, 10, 15]) == pytest.approx(50.0)
     assert scene_share(100.0, [8]) == pytest.approx(100.0)
     assert scene_share(-5.0, [8, 8]) == 0.0
+
+
+def test_node_parameter_overrides_are_checked_against_params_files():
+    from pathlib import Path
+
+    from rgbsq.evaluation.harness import parse_node_parameter
+
+    root = Path(__file__).resolve().parents[2]
+    assert parse_node_parameter("grasp_planner_node.rest_on_support=false", root) == (
+        "grasp_planner_node",
+        "rest_on_support",
+        False,
+    )
+    _, name, value = parse_node_parameter("grasp_planner_node.sigma=1", root)
+    assert (name, value, type(value)) == ("sigma", 1.0, float)  # a double stays a double
+    for bad in (
+        "grasp_planner_node.rest_on_suport=false",  # typo: not in params/grasp_planner_node.yaml
+        "planner_node.sigma=0.4",  # unknown node
+        "grasp_planner_node.sigma",  # no value
+        "grasp_planner_node.sigma={a: 1}",  # not a parameter value
+    ):
+        with pytest.raises(ConfigError):
+            parse_node_parameter(bad, root)
+    opts = EvalOptions(node_parameters=(("grasp_planner_node", "sigma", 0.4),))
+    assert opts.parameters_for("grasp_planner_node", {"planner": "sq", "sigma": 0.5}) == {
+        "planner": "sq",
+        "sigma": 0.4,
+    }
+    assert opts.parameters_for("cell_controller", {"a": 1}) == {"a": 1}
+    with pytest.raises(ConfigError, match="--planner"):
+        EvalOptions(node_parameters=(("grasp_planner_node", "planner", "obb"),))
+    with pytest.raises(ConfigError, match="per scene"):
+        EvalOptions(node_parameters=(("cell_controller", "reset_seed", 3),))

@@ -53,7 +53,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 0 if args.command is None else 2
-    return int(func(args) or 0)
+    from rgbsq.errors import ConfigError, MissingResourceError
+
+    try:
+        return int(func(args) or 0)
+    except (ConfigError, MissingResourceError) as err:  # a user's mistake: say what, no traceback
+        print(f"rgbsq {args.command}: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -41,10 +41,19 @@ def _add_options(p: argparse.ArgumentParser, scenes: int) -> None:
         help="sq_fitting_node method ('' = its default), "
         "e.g. optim_only when no trained checkpoint exists",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="override one parameter of params/NODE.yaml for this run (repeatable), e.g. "
+        "grasp_planner_node.rest_on_support=false; recorded in the result's options",
+    )
 
 
 def _options(args, snapshot: bool):
     from rgbsq.evaluation import EvalOptions
+    from rgbsq.evaluation.harness import parse_node_parameter
 
     return EvalOptions(
         scenes=args.scenes,
@@ -61,6 +70,7 @@ def _options(args, snapshot: bool):
         max_pushes=args.max_pushes,
         snapshot=snapshot,
         fitting_method=args.fitting_method,
+        node_parameters=tuple(parse_node_parameter(t, _root()) for t in args.set),
     )
 
 

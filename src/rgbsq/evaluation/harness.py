@@ -42,7 +42,9 @@ class EvalOptions:
     time_budget_s: wall time for all scenes (each scene gets a share of what is left in
     proportion to its object count, :func:`scene_share`);
     max_attempts: picks per scene; max_pushes: the controller's max_pushes_in_a_row (pushes
-    when no grasp is left; 0 = never); snapshot: save the camera image of each round."""
+    when no grasp is left; 0 = never); snapshot: save the camera image of each round;
+    node_parameters: ``(executable, name, value)`` overrides of ``params/<executable>.yaml``
+    for A/B runs (see :func:`parse_node_parameter`)."""
 
     scenes: int = 8
     seed: int = 0
@@ -58,6 +60,7 @@ class EvalOptions:
     max_pushes: int = 3
     snapshot: bool = False
     fitting_method: str = ""
+    node_parameters: tuple[tuple[str, str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         checks = {
@@ -76,6 +79,81 @@ class EvalOptions:
             )
         if not 0 <= self.max_pushes <= 10:
             raise ConfigError(f"max_pushes must be in [0, 10], got {self.max_pushes}")
+        for node, name, _ in self.node_parameters:
+            if node not in TUNABLE_NODES:
+                raise ConfigError(f"--set: unknown node {node!r}; one of {TUNABLE_NODES}")
+            owner = HARNESS_OWNED.get((node, name))
+            if owner:
+                raise ConfigError(f"--set {node}.{name}: set by the harness ({owner})")
+
+    def parameters_for(self, node: str, base: dict[str, Any]) -> dict[str, Any]:
+        """``base`` (the harness's own parameters of ``node``) with this run's overrides."""
+        return {**base, **{k: v for n, k, v in self.node_parameters if n == node}}
+
+
+TUNABLE_NODES = (
+    "pybullet_bridge",
+    "depth_mask_node",
+    "sq_fitting_node",
+    "grasp_planner_node",
+    "cell_controller",
+)
+# parameters the harness sets itself: an override would break the run or bypass its option
+HARNESS_OWNED = {
+    ("pybullet_bridge", "depth_noise"): "use --depth-noise",
+    ("pybullet_bridge", "initial_object_count"): "scenes are reset by the controller",
+    ("depth_mask_node", "mask_backend"): "use --masks",
+    ("sq_fitting_node", "method"): "use --fitting-method",
+    ("grasp_planner_node", "planner"): "use --planner",
+    ("cell_controller", "max_attempts"): "use --max-attempts",
+    ("cell_controller", "max_pushes_in_a_row"): "use --max-pushes",
+    ("cell_controller", "oracle_planner"): "use --planner",
+    **{
+        ("cell_controller", k): "per scene"
+        for k in (
+            "autostart",
+            "exit_when_done",
+            "reset_seed",
+            "reset_object_set",
+            "reset_object_count",
+            "log_file",
+            "planner_mode",
+            "max_rounds",
+            "snapshot_dir",
+        )
+    },
+}
+
+
+def parse_node_parameter(text: str, root: Path) -> tuple[str, str, Any]:
+    """``EXECUTABLE.NAME=VALUE`` (e.g. ``grasp_planner_node.rest_on_support=false``) as
+    ``(executable, name, value)``; VALUE is read as YAML (``false``, ``0.4``, ``[1, 2]``, ``abc``).
+    NAME must be a parameter of ``params/<executable>.yaml``, so a typo is an error, not a
+    silently ignored override."""
+    import yaml
+
+    key, sep, raw = text.partition("=")
+    node, dot, name = key.strip().partition(".")
+    if not sep or not dot or not name:
+        raise ConfigError(f"--set wants EXECUTABLE.NAME=VALUE, got {text!r}")
+    if node not in TUNABLE_NODES:
+        raise ConfigError(f"--set: unknown node {node!r}; one of {TUNABLE_NODES}")
+    declared = yaml.safe_load(Path(_params(root, node)).read_text())[node]["ros__parameters"]
+    if name not in declared:
+        raise ConfigError(
+            f"--set: {node} has no parameter {name!r} in params/{node}.yaml; "
+            f"it has {sorted(declared)}"
+        )
+    value = yaml.safe_load(raw) if raw.strip() else ""
+    if not isinstance(value, bool | int | float | str | list):
+        raise ConfigError(f"--set {key}: {raw!r} is not a parameter value")
+    if (
+        isinstance(declared[name], float)
+        and isinstance(value, int)
+        and not isinstance(value, bool)
+    ):
+        value = float(value)  # a ROS double parameter rejects an integer literal
+    return node, name, value
 
 
 def installed_executables(env: dict[str, str]) -> set[tuple[str, str]]:
@@ -151,11 +229,14 @@ def run_evaluation(
                     "rgbsq_sim_bridge",
                     "pybullet_bridge",
                     _params(root, "pybullet_bridge"),
-                    {
-                        "depth_noise": opts.depth_noise,
-                        "initial_object_count": 0,
-                        "camera_rate_hz": 2.0,
-                    },
+                    opts.parameters_for(
+                        "pybullet_bridge",
+                        {
+                            "depth_noise": opts.depth_noise,
+                            "initial_object_count": 0,
+                            "camera_rate_hz": 2.0,
+                        },
+                    ),
                 )
             )
             if mode == "graph":
@@ -164,7 +245,10 @@ def run_evaluation(
                         "rgbsq_perception",
                         "depth_mask_node",
                         _params(root, "depth_mask_node"),
-                        {"mask_backend": opts.masks, "depth_alignment": _alignment(opts)},
+                        opts.parameters_for(
+                            "depth_mask_node",
+                            {"mask_backend": opts.masks, "depth_alignment": _alignment(opts)},
+                        ),
                     )
                 )
                 fit_params = {"method": opts.fitting_method} if opts.fitting_method else {}
@@ -173,7 +257,7 @@ def run_evaluation(
                         "rgbsq_fitting",
                         "sq_fitting_node",
                         _params(root, "sq_fitting_node"),
-                        fit_params,
+                        opts.parameters_for("sq_fitting_node", fit_params),
                     )
                 )
                 graph.start(
@@ -181,7 +265,7 @@ def run_evaluation(
                         "rgbsq_grasping",
                         "grasp_planner_node",
                         _params(root, "grasp_planner_node"),
-                        {"planner": opts.planner},
+                        opts.parameters_for("grasp_planner_node", {"planner": opts.planner}),
                     )
                 )
             if mode == "graph":
@@ -212,22 +296,25 @@ def run_evaluation(
                         "rgbsq_grasping",
                         "cell_controller",
                         _params(root, "cell_controller"),
-                        {
-                            "autostart": True,
-                            "exit_when_done": True,
-                            "reset_seed": seed,
-                            "reset_object_set": opts.objects,
-                            "reset_object_count": n_objects,
-                            "log_file": str(log),
-                            "planner_mode": "service" if mode == "graph" else "ground_truth",
-                            "oracle_planner": opts.planner,
-                            "max_attempts": opts.max_attempts,
-                            "max_pushes_in_a_row": opts.max_pushes,
-                            "max_rounds": 2 * opts.max_attempts + 10,
-                            "snapshot_dir": str(out_dir / f"images_{k:02d}")
-                            if opts.snapshot
-                            else "",
-                        },
+                        opts.parameters_for(
+                            "cell_controller",
+                            {
+                                "autostart": True,
+                                "exit_when_done": True,
+                                "reset_seed": seed,
+                                "reset_object_set": opts.objects,
+                                "reset_object_count": n_objects,
+                                "log_file": str(log),
+                                "planner_mode": "service" if mode == "graph" else "ground_truth",
+                                "oracle_planner": opts.planner,
+                                "max_attempts": opts.max_attempts,
+                                "max_pushes_in_a_row": opts.max_pushes,
+                                "max_rounds": 2 * opts.max_attempts + 10,
+                                "snapshot_dir": str(out_dir / f"images_{k:02d}")
+                                if opts.snapshot
+                                else "",
+                            },
+                        ),
                         name=f"cell_controller_{k:02d}",
                     )
                 )

@@ -53,6 +53,7 @@ from rgbsq.cell import (
     placed,
     plan_move,
     plan_pick,
+    plan_retreat_up,
     read_until,
 )
 from rgbsq.robot import gripper as grp
@@ -540,8 +541,9 @@ class CellController(Node):
                 blocked.clear()
             elif record.outcome in ("skipped", "failed") and record.instance:
                 blocked.add(record.instance)
-            if record.outcome in ("failed", "pushed", "error"):
-                self._clear_view()
+            if record.outcome in ("failed", "pushed", "error") and not self._clear_view():
+                state.finish("the arm is stuck in the camera's view (moves home blocked)")
+                break
         if self.p("go_home"):
             try:
                 self._move_to(np.array(self.p("home")))
@@ -558,18 +560,35 @@ class CellController(Node):
             summary["source_left"], summary["target_count"] = final
         self._publish_summary(summary)
 
-    def _clear_view(self) -> None:
+    def _clear_view(self) -> bool:
         """Move to the home joints (out of the camera's view) when clear_view_after_failure:
         a failed pick, a push or an error leaves the arm above the source bin, where it hides
-        the very object it just dropped or pushed from the next image."""
+        the very object it just dropped or pushed from the next image. From low in the bin (a
+        blocked descent) the arm first goes straight up to safe_height, then home; a blocked
+        move home is tried once more, slowly, from where the arm stopped. False when the arm
+        is known to be still in the view (its moves were blocked): the next image would show the
+        gripper, and its points would be fitted as an object and planned for."""
         if not self.p("clear_view_after_failure"):
-            return
+            return True
         try:
+            q, _ = self._current(newer_than=time.monotonic())
+            retreat = plan_retreat_up(q, self.cell, self.pick_config)
+            if retreat is not None:
+                ok, why = self._send_trajectory(retreat)
+                if not ok:
+                    self.get_logger().warn(f"straight retreat out of the bin failed: {why}")
             ok, why, _duration = self._move_to(np.array(self.p("home")))
-        except Unavailable as error:
-            ok, why = False, str(error)
+            if not ok:
+                q, _ = self._current(newer_than=time.monotonic())
+                ok, why = self._send_trajectory(
+                    plan_move(q, np.array(self.p("home")), self._slow_config)
+                )
+        except Unavailable as error:  # a server is away: the next round waits for it
+            self.get_logger().warn(f"could not clear the camera's view: {error}")
+            return True
         if not ok:
-            self.get_logger().warn(f"could not clear the camera's view: {why}")
+            self.get_logger().error(f"could not clear the camera's view: {why}")
+        return ok
 
     def _plan(self, target: int):
         """(success, message, candidates [(T, width, instance)], scene dicts, timings, gt)."""

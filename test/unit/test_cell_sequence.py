@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rgbsq.cell import PickConfig, UnreachableGraspError, plan_move, plan_pick
+from rgbsq.cell import PickConfig, UnreachableGraspError, plan_move, plan_pick, plan_retreat_up
 from rgbsq.cell.sequence import elbow_up
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.robot import Q_HOME, fk_tcp
@@ -168,3 +168,23 @@ def test_plan_move_home():
     q = np.array([0.3, -1.2, 1.0, -1.4, -1.57, 0.2])
     traj = plan_move(q, Q_HOME, PickConfig())
     assert np.allclose(traj.positions[0], q) and np.allclose(traj.positions[-1], Q_HOME)
+
+
+def test_retreat_up_leaves_the_bin_on_a_vertical_line():
+    cfg = PickConfig()
+    plan = plan_pick(_tilted(0.42, -0.30, 0.06, 0.4), 0.04, Q_HOME, CELL, cfg)
+    q_low = plan.joints["grasp"]  # stopped where a descent ends, low inside the bin
+    traj = plan_retreat_up(q_low, CELL, cfg)
+    assert traj is not None
+    T_world = np.asarray(CELL.T_world_base) @ fk_tcp(traj.positions)
+    start = T_world[0]
+    assert np.allclose(start[:3, 3], plan.T_world_tcp["grasp"][:3, 3], atol=1e-6)
+    # straight up: x, y and orientation stay, z rises monotonically to the safe height
+    assert np.abs(T_world[:, :2, 3] - start[:2, 3]).max() < 1e-4
+    assert np.abs(T_world[:, :3, :3] - start[:3, :3]).max() < 1e-4
+    assert np.all(np.diff(T_world[:, 2, 3]) > -1e-6)
+    assert T_world[-1, 2, 3] == pytest.approx(cfg.safe_height, abs=1e-4)
+    # already at the safe height: nothing to do
+    assert plan_retreat_up(plan.joints["lift"], CELL, cfg) is None
+    with pytest.raises(InvalidInputError):
+        plan_retreat_up(np.full(6, np.nan), CELL, cfg)

@@ -26,6 +26,7 @@ from rgbsq.cell.sequence import (
     place_poses,
     plan_move,
     plan_pick,
+    plan_retreat_up,
     solve_branch,
     top_down_like,
 )
@@ -49,6 +50,7 @@ __all__ = [
     "placed",
     "plan_move",
     "plan_pick",
+    "plan_retreat_up",
     "read_records",
     "read_until",
     "solve_branch",

@@ -27,7 +27,7 @@ from rgbsq.cell.config import PickConfig
 from rgbsq.errors import InvalidInputError, RgbsqError
 from rgbsq.geometry.transforms import invert_transform
 from rgbsq.robot import gripper as grp
-from rgbsq.robot.kinematics import ik_tcp, link_frames, nearest_solution
+from rgbsq.robot.kinematics import fk_tcp, ik_tcp, link_frames, nearest_solution
 from rgbsq.robot.trajectory import JointLimits, JointTrajectory, plan_point_to_point
 from rgbsq.robot.ur5e import VELOCITY_MAX
 from rgbsq.sim.config import CellConfig
@@ -306,6 +306,35 @@ def straight_line(
         return joint
     a = np.gradient(v, joint.times, axis=0)
     return JointTrajectory(joint.times, q, v, a)
+
+
+def plan_retreat_up(
+    q_current: np.ndarray, cell: CellConfig, cfg: PickConfig
+) -> JointTrajectory | None:
+    """A slow straight TCP line from where the arm is up to ``cfg.safe_height`` (world z),
+    orientation kept; None when the TCP is already that high or the line has no IK.
+
+    The way out of the bin after a step failed low inside it (a descent blocked by an object):
+    a free joint move home from there sweeps the wrist through the bin's contents and walls.
+    q_current: (6,) joints [rad].
+    """
+    q0 = np.asarray(q_current, dtype=float)
+    if q0.shape != (6,) or not np.all(np.isfinite(q0)):
+        raise InvalidInputError(f"q_current must be 6 finite angles [rad], got {q_current!r}")
+    T_world_base = np.asarray(cell.T_world_base, dtype=float)
+    T_base_now = fk_tcp(q0)
+    T_world_now = T_world_base @ T_base_now
+    if T_world_now[2, 3] >= cfg.safe_height - 1e-3:
+        return None
+    T_world_up = _raised(T_world_now, cfg.safe_height)
+    T_base_up = invert_transform(T_world_base) @ T_world_up
+    q_up = _near(T_base_up, q0)
+    if q_up is None:
+        return None
+    slow = JointLimits().scaled(
+        min(cfg.approach_velocity_scale, cfg.velocity_scale), cfg.acceleration_scale
+    )
+    return straight_line(T_base_now, T_base_up, q0, q_up, slow, cfg.trajectory_dt)
 
 
 def plan_move(q_start: np.ndarray, q_goal: np.ndarray, cfg: PickConfig) -> JointTrajectory:

@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -60,6 +59,7 @@ from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
 from rgbsq.sim.config import CellConfig
+from rgbsq_grasping.action_client import RaceFreeActionClient
 from rgbsq_msgs.action import FollowJointTrajectory, ParallelGripperCommand
 from rgbsq_msgs.srv import GetObjectPoses, PlanGrasp, ResetScene
 
@@ -229,13 +229,13 @@ class CellController(Node):
         self._reset_client = self.create_client(
             ResetScene, "sim/reset_scene", callback_group=group
         )
-        self._arm = ActionClient(
+        self._arm = RaceFreeActionClient(
             self,
             FollowJointTrajectory,
             "scaled_joint_trajectory_controller/follow_joint_trajectory",
             callback_group=group,
         )
-        self._gripper = ActionClient(
+        self._gripper = RaceFreeActionClient(
             self,
             ParallelGripperCommand,
             "robotiq_gripper_controller/gripper_cmd",

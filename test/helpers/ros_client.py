@@ -6,9 +6,10 @@ from __future__ import annotations
 import threading
 import time
 
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+
+from rgbsq_grasping.action_client import RaceFreeActionClient
 
 
 class RosTestClient:
@@ -57,7 +58,7 @@ class RosTestClient:
 
     def send_goal(self, action_type, name: str, goal, timeout_s: float = 60.0, feedback=None):
         """Returns (accepted, status, result)."""
-        client = ActionClient(self.node, action_type, name)
+        client = RaceFreeActionClient(self.node, action_type, name)
         try:
             if not client.wait_for_server(timeout_sec=timeout_s):
                 raise TimeoutError(f"action {name} not available within {timeout_s} s")

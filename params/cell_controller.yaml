@@ -19,7 +19,8 @@ cell_controller:
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
     go_home: true
     # after a failed pick, a push or an error the arm is above the source bin and would hide
-    # the object it just dropped or pushed: move home before the next image
+    # the object it just dropped or pushed: move home before the next image (from low in the
+    # bin straight up first); when the arm cannot get out of the view, the run stops
     clear_view_after_failure: true
     # --- simulation / evaluation ---------------------------------------------------------------
     # sim/reset_scene at the start of a run with this seed (-1 = keep the current scene)

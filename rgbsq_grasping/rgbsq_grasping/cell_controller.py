@@ -173,7 +173,8 @@ _BOOL_PARAMS = {
     "clear_view_after_failure": (
         True,
         "after a round that leaves the arm over the source bin (failed, pushed, error), move to "
-        "the home joints before the next image, so the arm hides nothing",
+        "the home joints (straight up out of the bin first) before the next image, so the arm "
+        "hides nothing; the run stops when the arm cannot get out of the view",
     ),
 }
 

@@ -55,6 +55,7 @@ from rgbsq.cell import (
     plan_retreat_up,
     read_until,
 )
+from rgbsq.cell.attribution import object_at_grasp
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
@@ -552,13 +553,20 @@ class CellController(Node):
                 self.get_logger().warn(f"could not go home at the end: {error}")
         final = None
         try:
-            final = self._counts()
+            if self.p("check_placement"):
+                final = self._retrying("sim/get_object_poses", self._object_states)
         except Unavailable:
             pass
         summary = {"summary": True, **state.summary(), "wall_s": time.monotonic() - started}
         summary["objects_at_start"] = objects_at_start
         if final is not None:
-            summary["source_left"], summary["target_count"] = final
+            summary["source_left"] = int(sum(final.in_source_bin))
+            summary["target_count"] = int(sum(final.in_target_bin))
+            summary["left_in_source_bin"] = sorted(
+                str(name)
+                for name, inside in zip(final.object_names, final.in_source_bin, strict=True)
+                if inside
+            )
         self._publish_summary(summary)
 
     def _clear_view(self) -> bool:
@@ -599,14 +607,19 @@ class CellController(Node):
             self.p("check_placement") and self.p("record_ground_truth")
         ):
             poses = self._retrying("sim/get_object_poses", self._object_states)
-            gt = {
-                int(i): msg_to_superquadric(m)
-                for i, m, src in zip(
-                    poses.instance_ids, poses.ground_truth, poses.in_source_bin, strict=True
-                )
-                if src
-            }
-            gt_dicts = [{"instance_id": i, **sq.to_dict()} for i, sq in gt.items()]
+            gt, names = {}, {}
+            for i, name, m, src in zip(
+                poses.instance_ids,
+                poses.object_names,
+                poses.ground_truth,
+                poses.in_source_bin,
+                strict=True,
+            ):
+                if src:
+                    gt[int(i)], names[int(i)] = msg_to_superquadric(m), str(name)
+            gt_dicts = [
+                {"instance_id": i, "object_name": names[i], **sq.to_dict()} for i, sq in gt.items()
+            ]
         if self._oracle is not None:
             from rgbsq.cell.oracle import plan_on_ground_truth
 
@@ -738,6 +751,8 @@ class CellController(Node):
             "width": float(width),
             "flipped": plan.flipped,
         }
+        if gt:  # simulation: name the true object the grasp went for in the pick log
+            extra["target_object"] = object_at_grasp(grasp["position"], gt)
         outcome, reason, motion = self._execute(plan, extra, counts)
         timings["motion"] = motion
         return PickRecord(

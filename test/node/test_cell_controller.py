@@ -139,6 +139,11 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
         assert any(np.allclose(s["position"], UNREACHABLE_XYZ) for s in skipped), r["extra"]
         assert r["timings"]["motion"] > 0
     assert summary[0]["attempts"] == len(executed)
+    # the log names the true object of every pick, and what was left
+    for r in records:
+        if r["outcome"] == "success":
+            assert r["extra"]["target_object"]["object_name"], r["extra"]
+    assert len(summary[0]["left_in_source_bin"]) == summary[0]["source_left"], summary
 
 
 @pytest.mark.slow

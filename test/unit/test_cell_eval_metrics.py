@@ -7,7 +7,7 @@ from rgbsq.cell import PickRecord
 from rgbsq.errors import ConfigError
 from rgbsq.evaluation import EvalOptions, match_by_centre, overall, scene_figures
 from rgbsq.evaluation.harness import scene_plan
-from rgbsq.evaluation.metrics import wilson_ci95
+from rgbsq.evaluation.metrics import failure_kind, picks_by_object, wilson_ci95
 from rgbsq.evaluation.plots import project
 from rgbsq.sim.config import CellConfig
 from rgbsq.sq import Superquadric
@@ -119,3 +119,33 @@ def test_node_parameter_overrides_are_checked_against_params_files():
         EvalOptions(node_parameters=(("grasp_planner_node", "planner", "obb"),))
     with pytest.raises(ConfigError, match="per scene"):
         EvalOptions(node_parameters=(("cell_controller", "reset_seed", 3),))
+
+
+def test_picks_are_counted_per_true_object_with_their_failure_kinds():
+    def pick(i, outcome, reason, name=None):
+        extra = {"target_object": {"object_name": name, "instance_id": i}} if name else {}
+        return PickRecord(i, i, {"position": [0.4, -0.3, 0.03]}, T, outcome, reason, (), extra)
+
+    records = [
+        pick(1, "success", "", "builtin/cup"),
+        pick(2, "failed", "object slipped during the lift (gap 0.0 mm)", "builtin/cup"),
+        pick(3, "failed", "nothing held after closing (gap 0.4 mm)", "builtin/cup"),
+        pick(4, "failed", "nothing held after closing (gap 0.0 mm)", "builtin/cup"),
+        pick(5, "failed", "descend: trajectory error -5: goal missed by 0.0896 rad"),
+        PickRecord(6, 2, {}, T, "pushed", "pushed off bin/wall_x-", (), {}),
+    ]
+    table = picks_by_object(records, ["builtin/u_channel", "builtin/cup"])
+    assert list(table) == ["builtin/cup", "builtin/u_channel", "unattributed"]
+    cup = table["builtin/cup"]
+    assert (cup["attempts"], cup["picks"], cup["left"]) == (4, 1, 1)
+    assert cup["failures"] == {
+        "object slipped during the lift": 1,
+        "nothing held after closing": 2,
+    }
+    assert table["builtin/u_channel"] == {"attempts": 0, "picks": 0, "failures": {}, "left": 1}
+    assert table["unattributed"]["failures"] == {
+        "descend: trajectory error #: goal missed by # rad": 1
+    }
+    assert failure_kind("no new object in the target bin (4 -> 4)") == (
+        "no new object in the target bin"
+    )

@@ -106,9 +106,11 @@ def _demo(args) -> int:
     for r in records:
         g = r.grasp.get("position")
         where = f" at {[round(v, 3) for v in g]}" if g else ""
+        target = r.extra.get("target_object") or {}
+        name = f" ({target['object_name']})" if target.get("object_name") else ""
         t = r.timings
         print(
-            f"round {r.attempt:2d}: {r.outcome:8s} object #{r.instance}{where} "
+            f"round {r.attempt:2d}: {r.outcome:8s} object #{r.instance}{name}{where} "
             f"(perception {t['perception']:.2f} s, fitting {t['fitting']:.2f} s, "
             f"planning {t['planning']:.2f} s, motion {t['motion']:.2f} robot s) {r.reason}"
         )

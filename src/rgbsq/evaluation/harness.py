@@ -24,7 +24,7 @@ import numpy as np
 
 from rgbsq.cell.records import read_records
 from rgbsq.errors import ConfigError
-from rgbsq.evaluation.metrics import overall, scene_figures
+from rgbsq.evaluation.metrics import overall, picks_by_object, scene_figures
 
 GRAPH_NODES = (
     ("rgbsq_perception", "depth_mask_node"),
@@ -328,8 +328,13 @@ def run_evaluation(
                     for line in lines[seen:]:
                         r = json.loads(line)
                         if not r.get("summary"):
+                            target = (r.get("extra") or {}).get("target_object") or {}
+                            name = (
+                                f" [{target['object_name']}]" if target.get("object_name") else ""
+                            )
                             progress(
-                                f"[eval]   round {r['attempt']}: {r['outcome']} {r['reason'][:80]}"
+                                f"[eval]   round {r['attempt']}: {r['outcome']}{name} "
+                                f"{r['reason'][:80]}"
                             )
                     seen = len(lines)
                 timed_out = controller.alive
@@ -357,7 +362,9 @@ def run_evaluation(
         finally:
             graph.stop()
     result = overall(scenes_out, all_records)
+    left = [name for scene in scenes_out for name in scene.get("left_in_source_bin", [])]
     result.update(
+        by_object=picks_by_object(all_records, left),
         scenes=scenes_out,
         pipeline=mode,
         pipeline_note=note,

@@ -14,6 +14,7 @@ attempts (a cautious baseline) can be compared honestly.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -94,6 +95,7 @@ def scene_figures(
         "clearance": placed / dropped if dropped else None,
         "time_per_pick_s": time_per_pick(records),
         "stop_reason": (summary or {}).get("stop_reason", "controller did not finish"),
+        "left_in_source_bin": list((summary or {}).get("left_in_source_bin") or []),
     }
     out.update(sq_scene_errors(records))
     return out
@@ -133,3 +135,43 @@ def overall(scenes: Sequence[Mapping[str, Any]], records: Sequence[PickRecord]) 
         "placed": placed,
         "time_per_pick_s": time_per_pick(records),
     }
+
+
+def failure_kind(reason: str) -> str:
+    """A failure reason without its figures, for counting: "nothing held after closing (gap
+    0.0 mm)" -> "nothing held after closing"; numbers left outside brackets become "#"."""
+    text = re.sub(r"\s*\([^)]*\)", "", reason)
+    text = re.sub(r"[-+]?\d+(?:\.\d+)?", "#", text).strip()
+    return text or "unknown"
+
+
+def picks_by_object(
+    records: Sequence[PickRecord], left_in_source_bin: Sequence[str] = ()
+) -> dict[str, dict[str, Any]]:
+    """Pick figures per true object name (simulation): {name: {"attempts", "picks",
+    "failures": {failure_kind: count}, "left": count}}, sorted by name.
+
+    A pick's object is ``extra["target_object"]`` (the controller's attribution of the grasp to
+    a true object, :func:`rgbsq.cell.attribution.object_at_grasp`); attempts it could not
+    attribute count under "unattributed". ``left_in_source_bin``: the names still in the source
+    bin when each scene ended (all scenes together).
+    """
+    table: dict[str, dict[str, Any]] = {}
+
+    def row(name: str) -> dict[str, Any]:
+        return table.setdefault(name, {"attempts": 0, "picks": 0, "failures": {}, "left": 0})
+
+    for r in records:
+        if not r.attempted:
+            continue
+        target = r.extra.get("target_object") or {}
+        entry = row(str(target.get("object_name") or "unattributed"))
+        entry["attempts"] += 1
+        if r.outcome == "success":
+            entry["picks"] += 1
+        else:
+            kind = failure_kind(r.reason)
+            entry["failures"][kind] = entry["failures"].get(kind, 0) + 1
+    for name in left_in_source_bin:
+        row(str(name))["left"] += 1
+    return dict(sorted(table.items()))

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
 import threading
 import time
 from pathlib import Path
@@ -32,6 +33,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -63,6 +65,9 @@ from rgbsq.sim.config import CellConfig
 from rgbsq_grasping.action_client import RaceFreeActionClient
 from rgbsq_msgs.action import FollowJointTrajectory, ParallelGripperCommand
 from rgbsq_msgs.srv import GetObjectPoses, PlanGrasp, ResetScene
+
+#: after SIGINT / SIGTERM, how long the run may take to wind down before ROS shuts down [s]
+SHUTDOWN_WAIT_S = 5.0
 
 
 class Unavailable(RuntimeError):
@@ -514,7 +519,8 @@ class CellController(Node):
             try:
                 record = self._round(state.rounds + 1, target, counts)
             except Unavailable as error:
-                state.finish(f"gave up: {error}")
+                stopped = self._stop.is_set()
+                state.finish("stopped: shutdown requested" if stopped else f"gave up: {error}")
                 break
             except Exception as error:  # a fault inside one round (seen: an rclpy executor race
                 # in list.remove): that round is an error, the run goes on from where the arm is
@@ -881,6 +887,11 @@ class CellController(Node):
         except Unavailable:
             pass
 
+    def request_stop(self) -> None:
+        """End the run soon: every wait gives up at once (an arm goal in flight is cancelled),
+        the run ends with "stopped: shutdown requested" and its summary; see ``finished``."""
+        self._stop.set()
+
     def destroy_node(self) -> None:
         self._stop.set()
         if self._worker is not None:
@@ -889,16 +900,26 @@ class CellController(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
+    # SIGINT / SIGTERM stop the run first (the arm's goal is cancelled, the summary written)
+    # and only then shut ROS down: with rclpy's own handler the context died under the run
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     try:
         node = CellController()
         executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
             if node.p("exit_when_done") and node.finished.is_set():
                 break
+        if stop.is_set():
+            node.request_stop()
+            deadline = time.monotonic() + SHUTDOWN_WAIT_S
+            while not node.finished.is_set() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

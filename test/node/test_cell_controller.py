@@ -223,3 +223,23 @@ def test_a_slow_robot_that_reports_progress_is_not_timed_out(node_graph, tmp_pat
     assert "no answer" not in first["reason"], (first, controller.log_tail())
     assert first["outcome"] in ("success", "failed"), first
     assert first["timings"]["motion"] > 4.0, first  # it did move through the whole pick
+
+
+@pytest.mark.slow
+def test_sigint_mid_run_ends_the_run_with_a_summary_and_no_traceback(node_graph, tmp_path):
+    """SIGINT (ros2 launch's stop, Ctrl-C) in the middle of a pick: the controller gives up its
+    waits, cancels the arm's goal, writes the run's summary and exits 0; ROS is shut down only
+    after that, so nothing fails on a dead context."""
+    log = tmp_path / "picks.jsonl"
+    _bridge(node_graph, n_objects=6)
+    _standin(node_graph, unreachable_first=False)
+    controller = _controller(node_graph, log, max_attempts=6)
+    assert wait_until(lambda: len(_records(log)) >= 1, 120.0), controller.log_tail()
+    time.sleep(2.0)  # into the next round's motion
+    code = controller.stop(timeout_s=15.0)
+    tail = controller.log_tail(200)
+    assert code == 0, tail
+    assert "Traceback" not in tail, tail
+    summary = [r for r in _lines(log) if r.get("summary")]
+    assert len(summary) == 1, tail
+    assert summary[0]["stop_reason"] == "stopped: shutdown requested", summary

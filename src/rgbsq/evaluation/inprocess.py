@@ -23,7 +23,13 @@ import numpy as np
 
 from rgbsq.cell.config import PickConfig
 from rgbsq.cell.outcome import PLACEMENT_SETTLE_S, held_after_close, placed, read_until
-from rgbsq.cell.sequence import PickPlan, UnreachableGraspError, plan_move, plan_pick
+from rgbsq.cell.sequence import (
+    PickPlan,
+    UnreachableGraspError,
+    plan_move,
+    plan_pick,
+    plan_retreat_up,
+)
 from rgbsq.errors import ConfigError
 
 
@@ -223,6 +229,9 @@ def execute_plan(session, plan: PickPlan, cfg: PickConfig) -> tuple[str, str, st
 def _recover(session, cfg: PickConfig) -> None:
     """After a failed pick: open the gripper and go home (straight up first when possible)."""
     session.command_gripper(0.0, speed_mps=cfg.grip_speed, force_n=cfg.grip_force)
+    retreat = plan_retreat_up(session.arm_positions(), session.config.cell, cfg)
+    if retreat is not None:
+        _run_arm(session, retreat)
     code, _ = _run_arm(session, plan_move(session.arm_positions(), np.array(cfg.home), cfg))
     if code != 0:  # blocked: the evaluation (not the robot) puts the arm back home
         with session._lock:

@@ -133,7 +133,9 @@ def pick_figures(
 ) -> list[Path]:
     out = []
     for r in records:
-        title = f"round {r.attempt}: {r.outcome} {r.reason[:60]}\n{note[:90]}"
+        name = (r.extra.get("target_object") or {}).get("object_name")
+        what = f" [{name.split('/')[-1]}]" if name else ""
+        title = f"round {r.attempt}: {r.outcome}{what} {r.reason[:60]}\n{note[:90]}"
         path = Path(out_dir) / f"pick_{r.attempt:02d}.png"
         out.append(pick_figure(r, load_png(r.extra.get("image")), cell, path, title))
     return out

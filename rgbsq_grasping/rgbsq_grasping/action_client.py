@@ -4,8 +4,8 @@ rclpy 7.1.x (Jazzy) sends a request and only then records its sequence number. A
 thread that takes the response in between finds no pending request, logs "Ignoring unexpected
 goal response" and drops it: the future never completes (ros2/rclpy#1123; fixed upstream by
 ros2/rclpy#1308 and its backports, not yet in the Jazzy wheels we install). With a
-MultiThreadedExecutor and a fast server (the simulated arm), this happened about once per
-80 picks, each time a 10 s timeout and a lost round.
+MultiThreadedExecutor and a fast server (the simulated arm), this happened once or twice in
+an 8-scene `rgbsq eval pick` run (about 120 rounds), each time a 10 s timeout and a lost round.
 
 Here one lock covers sending + recording, and taking a response: a response that arrives
 early waits until its request is recorded.

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rgbsq.cell.attribution import object_at_grasp
+from rgbsq.cell.attribution import object_at_grasp, target_object_name
 from rgbsq.sq import Superquadric
 
 
@@ -43,3 +43,10 @@ def test_a_grasp_far_from_every_object_is_attributed_to_none():
 def test_distance_is_to_the_surface_in_metres():
     beside = [0.40, -0.28 + 0.03 + 0.01, 0.03]  # 1 cm outside the bottle's side
     assert object_at_grasp(beside, [BOTTLE])["distance_m"] == pytest.approx(0.01, abs=1e-6)
+
+
+def test_the_name_is_read_back_from_a_pick_records_extra():
+    extra = {"target_object": object_at_grasp([0.40, -0.28, 0.035], [BOTTLE, BALL])}
+    assert target_object_name(extra) == "builtin/bottle"
+    assert target_object_name({"target_object": None}) is None
+    assert target_object_name({}) is None

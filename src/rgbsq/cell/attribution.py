@@ -51,3 +51,8 @@ def object_at_grasp(
         "object_name": str(entry.get("object_name", "")),
         "distance_m": surface,
     }
+
+
+def target_object_name(extra: Mapping[str, Any]) -> str | None:
+    """The true object's name a pick record's ``extra`` attributes its grasp to, or None."""
+    return ((extra or {}).get("target_object") or {}).get("object_name") or None

@@ -138,6 +138,13 @@ def _near_elbow_up(T_base_tcp: np.ndarray, q_ref: np.ndarray) -> np.ndarray | No
     return nearest_solution(up if len(up) else sols, q_ref)
 
 
+def _slow_limits(cfg: PickConfig) -> JointLimits:
+    """Joint limits of the moves near objects (descent, lift, retreat out of the bin)."""
+    return JointLimits().scaled(
+        min(cfg.approach_velocity_scale, cfg.velocity_scale), cfg.acceleration_scale
+    )
+
+
 def _raised(T: np.ndarray, z: float) -> np.ndarray:
     out = T.copy()
     out[2, 3] = max(float(T[2, 3]), z)
@@ -232,9 +239,7 @@ def plan_pick(
         raise UnreachableGraspError(errors[0].reason, "; ".join(str(e) for e in errors))
     flipped, poses, joints = best
     free = JointLimits().scaled(cfg.velocity_scale, cfg.acceleration_scale)
-    slow = JointLimits().scaled(
-        min(cfg.approach_velocity_scale, cfg.velocity_scale), cfg.acceleration_scale
-    )
+    slow = _slow_limits(cfg)
     opening = min(grp.GAP_MAX_M, float(width) + cfg.open_margin)
 
     def move(name: str, qa: np.ndarray, qb: np.ndarray, limits: JointLimits) -> Step:
@@ -331,10 +336,7 @@ def plan_retreat_up(
     q_up = _near(T_base_up, q0)
     if q_up is None:
         return None
-    slow = JointLimits().scaled(
-        min(cfg.approach_velocity_scale, cfg.velocity_scale), cfg.acceleration_scale
-    )
-    return straight_line(T_base_now, T_base_up, q0, q_up, slow, cfg.trajectory_dt)
+    return straight_line(T_base_now, T_base_up, q0, q_up, _slow_limits(cfg), cfg.trajectory_dt)
 
 
 def plan_move(q_start: np.ndarray, q_goal: np.ndarray, cfg: PickConfig) -> JointTrajectory:

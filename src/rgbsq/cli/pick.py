@@ -92,6 +92,7 @@ def _eval(args) -> int:
 
 
 def _demo(args) -> int:
+    from rgbsq.cell.attribution import target_object_name
     from rgbsq.cell.records import read_records
     from rgbsq.evaluation import run_evaluation, write_json_atomic
     from rgbsq.evaluation.plots import pick_figures, summary_figure
@@ -106,8 +107,8 @@ def _demo(args) -> int:
     for r in records:
         g = r.grasp.get("position")
         where = f" at {[round(v, 3) for v in g]}" if g else ""
-        target = r.extra.get("target_object") or {}
-        name = f" ({target['object_name']})" if target.get("object_name") else ""
+        name = target_object_name(r.extra)
+        name = f" ({name})" if name else ""
         t = r.timings
         print(
             f"round {r.attempt:2d}: {r.outcome:8s} object #{r.instance}{name}{where} "

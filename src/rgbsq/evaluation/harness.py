@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from rgbsq.cell.attribution import target_object_name
 from rgbsq.cell.records import read_records
 from rgbsq.errors import ConfigError
 from rgbsq.evaluation.metrics import overall, picks_by_object, scene_figures
@@ -328,10 +329,8 @@ def run_evaluation(
                     for line in lines[seen:]:
                         r = json.loads(line)
                         if not r.get("summary"):
-                            target = (r.get("extra") or {}).get("target_object") or {}
-                            name = (
-                                f" [{target['object_name']}]" if target.get("object_name") else ""
-                            )
+                            name = target_object_name(r.get("extra") or {})
+                            name = f" [{name}]" if name else ""
                             progress(
                                 f"[eval]   round {r['attempt']}: {r['outcome']}{name} "
                                 f"{r['reason'][:80]}"

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import binomtest
 
+from rgbsq.cell.attribution import target_object_name
 from rgbsq.cell.records import TIME_KEYS, PickRecord
 from rgbsq.metrics import sq_errors
 from rgbsq.sq import Superquadric
@@ -164,8 +165,7 @@ def picks_by_object(
     for r in records:
         if not r.attempted:
             continue
-        target = r.extra.get("target_object") or {}
-        entry = row(str(target.get("object_name") or "unattributed"))
+        entry = row(target_object_name(r.extra) or "unattributed")
         entry["attempts"] += 1
         if r.outcome == "success":
             entry["picks"] += 1

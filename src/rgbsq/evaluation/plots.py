@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from rgbsq.cell.attribution import target_object_name
 from rgbsq.cell.records import TIME_KEYS, PickRecord
 from rgbsq.geometry.transforms import invert_transform, transform_points
 from rgbsq.sim.config import CellConfig
@@ -133,7 +134,7 @@ def pick_figures(
 ) -> list[Path]:
     out = []
     for r in records:
-        name = (r.extra.get("target_object") or {}).get("object_name")
+        name = target_object_name(r.extra)
         what = f" [{name.split('/')[-1]}]" if name else ""
         title = f"round {r.attempt}: {r.outcome}{what} {r.reason[:60]}\n{note[:90]}"
         path = Path(out_dir) / f"pick_{r.attempt:02d}.png"

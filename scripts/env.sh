@@ -10,6 +10,9 @@ export CMAKE_PREFIX_PATH="${CMAKE_PREFIX_PATH:+$CMAKE_PREFIX_PATH:}$VIRTUAL_ENV"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # DDS must stay on loopback: never multicast on the network.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Camera images through shared memory whole, not in 64 KiB fragments that best effort drops
+# (why, and the measured loss: src/rgbsq/graph/fastdds_localhost.xml). Yours wins if set.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_rgbsq_root/src/rgbsq/graph/fastdds_localhost.xml}"
 # scipy least_squares SVDs are ~300x slower with multi-threaded OpenBLAS on a busy 2-core machine
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 unset ROS_LOCALHOST_ONLY

@@ -7,9 +7,13 @@ import os
 import numpy as np
 import pytest
 
+from rgbsq.graph.environment import FASTDDS_PROFILE
+
 # DDS must never leave this machine, whatever the caller's environment says.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
+# in-process nodes get the same Fast DDS profile as the nodes tests start (whole images)
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
 os.environ.setdefault("OMP_NUM_THREADS", "2")
 
 

@@ -5,16 +5,22 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator, Mapping
+from pathlib import Path
 
 from rgbsq.errors import ConfigError
+
+#: Fast DDS profile of our processes: a shared-memory transport that carries whole images
+FASTDDS_PROFILE = Path(__file__).resolve().parent / "fastdds_localhost.xml"
 
 
 def loopback_ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """A copy of ``base`` (default: os.environ) with DDS confined to this machine.
 
     Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (Jazzy's replacement for
-    ROS_LOCALHOST_ONLY), the given ``ROS_DOMAIN_ID`` and rmw_fastrtps_cpp. It refuses to run when
-    ``AMENT_PREFIX_PATH`` is unset, since then no package can be found.
+    ROS_LOCALHOST_ONLY), the given ``ROS_DOMAIN_ID`` and rmw_fastrtps_cpp, and (unless already
+    set) ``FASTRTPS_DEFAULT_PROFILES_FILE`` to :data:`FASTDDS_PROFILE`, which lets camera images
+    through shared memory whole (see the file for why and the measured loss without it). It
+    refuses to run when ``AMENT_PREFIX_PATH`` is unset, since then no package can be found.
     """
     if not 0 <= domain_id <= 232:
         raise ConfigError(f"ROS_DOMAIN_ID must be in 0..232, got {domain_id}")
@@ -27,6 +33,7 @@ def loopback_ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> d
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
     env["PYTHONUNBUFFERED"] = "1"
     return env
 

@@ -56,6 +56,7 @@ from rgbsq.cell import (
     plan_pick,
     plan_retreat_up,
     read_until,
+    stage_details,
 )
 from rgbsq.cell.attribution import object_at_grasp
 from rgbsq.robot import gripper as grp
@@ -606,7 +607,8 @@ class CellController(Node):
         return ok
 
     def _plan(self, target: int):
-        """(success, message, candidates [(T, width, instance)], scene dicts, timings, gt)."""
+        """(success, message, candidates [(T, width, instance)], scene dicts, timings, gt,
+        stage breakdown {"perception/wait_for_image": s, ...})."""
         t0 = time.perf_counter()
         gt_dicts = []
         if self._oracle is not None or (
@@ -637,7 +639,7 @@ class CellController(Node):
             if not gt:
                 msg = "no objects"
             scene = [dict(d) for d in gt_dicts]
-            return bool(cands), msg, cands, scene, timings, gt_dicts, t0
+            return bool(cands), msg, cands, scene, timings, gt_dicts, {}
         request = PlanGrasp.Request(target_instance_id=int(target))
         response = self._retrying(
             "plan_grasp",
@@ -668,7 +670,8 @@ class CellController(Node):
                 cands.append(
                     (pose_to_matrix(g.tcp_pose.pose), float(g.width), int(g.target_instance_id))
                 )
-        return response.success, response.message, cands, scene, timings, gt_dicts, t0
+        details = {k: round(v, 4) for k, v in stage_details(stages).items()}
+        return response.success, response.message, cands, scene, timings, gt_dicts, details
 
     def _snapshot(self, round_id: int, after: float) -> str | None:
         folder = self.p("snapshot_dir")
@@ -692,11 +695,12 @@ class CellController(Node):
 
     def _round(self, round_id: int, target: int, counts) -> PickRecord | None:
         requested = time.monotonic()
-        ok, message, cands, scene, timings, gt, _ = self._plan(target)
+        ok, message, cands, scene, timings, gt, details = self._plan(target)
         image = self._snapshot(round_id, requested)
         extra = {
             "oracle": self._oracle is not None,
             "plan_message": message,
+            "stage_s": details,
             "ground_truth": gt,
             "image": image,
             "counts_before": counts,

@@ -68,6 +68,16 @@ def candidate_to_msg(candidate, header: Header) -> GraspCandidate:
     return msg
 
 
+def _detail(parent: str, stages) -> list[StageTiming]:
+    """A called node's own stage timings as ``parent/stage`` entries (its ``total`` dropped):
+    they break the parent's wall time down and are not summed into the time buckets."""
+    return [
+        StageTiming(stage=f"{parent}/{t.stage}", seconds=float(t.seconds))
+        for t in stages
+        if t.stage != "total"
+    ]
+
+
 class GraspPlannerNode(Node):
     """Thin ROS wrapper around :class:`rgbsq.grasping.GraspPlanner` and its baselines."""
 
@@ -284,6 +294,7 @@ class GraspPlannerNode(Node):
         detect_request.timeout_s = float(self.get_parameter("perception_timeout_s").value)
         detected = call_service(self._detect, detect_request, detect_request.timeout_s + 2.0)
         timings.append(StageTiming(stage="perception", seconds=time.perf_counter() - started))
+        timings += _detail("perception", detected.timings)
         if not detected.success:
             response.success, response.message = False, f"perception: {detected.message}"
             return
@@ -300,6 +311,7 @@ class GraspPlannerNode(Node):
             self._fit, fit_request, float(self.get_parameter("fitting_timeout_s").value)
         )
         timings.append(StageTiming(stage="fitting", seconds=time.perf_counter() - t0))
+        timings += _detail("fitting", fitted.timings)
         if not fitted.success:
             response.success, response.message = False, f"fitting: {fitted.message}"
             return

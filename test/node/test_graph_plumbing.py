@@ -109,7 +109,12 @@ def test_three_nodes_exchange_topics_and_chained_services_and_stop_cleanly(
         # 2. chained services: plan_grasp -> detect_instances -> fit_superquadrics
         response = client.call(PlanGrasp, "plan_grasp", PlanGrasp.Request(), timeout_s=180.0)
         assert response.success, response.message
-        assert [t.stage for t in response.timings][:3] == ["perception", "fitting", "planning"]
+        stages = [t.stage for t in response.timings]
+        top = [s for s in stages if "/" not in s]
+        assert top == ["perception", "fitting", "planning", "total"]
+        # each called node's own stages break its parent down (the image wait, the fit)
+        assert "perception/wait_for_image" in stages
+        assert any(s.startswith("fitting/") for s in stages)
         assert len(response.scene.superquadrics) >= 2
         assert response.grasp.top_down_score > 0.5
         assert 0.0 < response.grasp.width <= 0.085

@@ -14,6 +14,7 @@ from rgbsq.cell import (
     held_after_close,
     placed,
     read_records,
+    stage_details,
 )
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.robot import gripper as grp
@@ -116,3 +117,23 @@ def test_read_until_waits_for_the_count_to_go_up_and_gives_up_at_the_timeout():
     started = time.monotonic()
     assert read_until(lambda: 3, lambda n: placed(3, n), 0.3, poll_s=0.05) == 3
     assert 0.3 <= time.monotonic() - started < 2.0
+
+
+def test_stage_breakdowns_are_kept_apart_from_the_buckets():
+    stages = [
+        ("perception", 0.5),
+        ("perception/wait_for_image", 0.4),
+        ("perception/masks", 0.1),
+        ("fitting", 1.0),
+        ("fitting/refine", 0.7),
+        ("fitting/refine", 0.1),
+        ("planning", 0.2),
+        ("total", 1.8),
+    ]
+    # the breakdown does not count twice in the buckets
+    assert bucket_timings(stages) == pytest.approx(
+        {"perception": 0.5, "fitting": 1.0, "planning": 0.2}
+    )
+    assert stage_details(stages) == pytest.approx(
+        {"perception/wait_for_image": 0.4, "perception/masks": 0.1, "fitting/refine": 0.8}
+    )

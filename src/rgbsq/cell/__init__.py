@@ -17,6 +17,7 @@ from rgbsq.cell.records import (
     bucket_timings,
     read_records,
     stage_bucket,
+    stage_details,
 )
 from rgbsq.cell.sequence import (
     POSE_NAMES,
@@ -55,5 +56,6 @@ __all__ = [
     "read_until",
     "solve_branch",
     "stage_bucket",
+    "stage_details",
     "top_down_like",
 ]

@@ -32,12 +32,23 @@ def stage_bucket(stage: str) -> str:
 
 def bucket_timings(stages: Iterable[tuple[str, float]]) -> dict[str, float]:
     """Sum (stage, seconds) pairs into perception / fitting / planning [s]. A stage named
-    'total' is ignored when other stages are present (it would count twice)."""
-    stages = [(str(n), float(s)) for n, s in stages]
+    'total' is ignored when other stages are present (it would count twice), and so are
+    breakdowns of another stage, named ``parent/stage`` (:func:`stage_details`)."""
+    stages = [(str(n), float(s)) for n, s in stages if "/" not in str(n)]
     named = [(n, s) for n, s in stages if n.lower() != "total"]
     out = {"perception": 0.0, "fitting": 0.0, "planning": 0.0}
     for name, seconds in named or stages:
         out["planning" if name.lower() == "total" else stage_bucket(name)] += seconds
+    return out
+
+
+def stage_details(stages: Iterable[tuple[str, float]]) -> dict[str, float]:
+    """The ``parent/stage`` breakdown entries of (stage, seconds) pairs, e.g.
+    ``{"perception/wait_for_image": 0.4, "fitting/refine": 0.6}`` [s] (repeats summed)."""
+    out: dict[str, float] = {}
+    for name, seconds in stages:
+        if "/" in str(name):
+            out[str(name)] = out.get(str(name), 0.0) + float(seconds)
     return out
 
 

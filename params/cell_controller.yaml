@@ -52,6 +52,7 @@ cell_controller:
     max_no_grasp_in_a_row: 4
     # when no grasp is left, push an object off a wall / neighbour this often in a row (0 = never);
     # a push may move an object only a few mm (a cup dragged by its rim), so 3 rather than 2
+    # (within a streak, a push repeating an earlier one waits behind other objects' pushes)
     max_pushes_in_a_row: 3
     # --- pick geometry ---------------------------------------------------------------------------
     # pre-grasp distance along -approach [m]

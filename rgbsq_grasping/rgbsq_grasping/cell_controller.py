@@ -507,6 +507,7 @@ class CellController(Node):
         blocked: set[int] = set()
         last_scene_ids: list[int] = []
         self._pushes_in_a_row = 0
+        self._streak_pushes: list = []  # pushes since a grasp was last found (no repeats first)
         self._empty_answers = 0
         while True:
             reason = state.stop_reason()
@@ -728,6 +729,7 @@ class CellController(Node):
                 round_id, int(target), {}, timings, outcome, message, tuple(scene), extra
             )
         self._pushes_in_a_row = 0
+        self._streak_pushes = []
         q, _ = self._current()
         plan, skipped, chosen = None, [], None
         for T, width, instance in cands:
@@ -775,7 +777,7 @@ class CellController(Node):
         from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
         from rgbsq.cell.push_motion import plan_push_motion
         from rgbsq.grasping import SceneObject
-        from rgbsq.grasping.push import push_candidates, push_summary
+        from rgbsq.grasping.push import fresh_pushes_first, push_candidates, push_summary
         from rgbsq.sq import Superquadric
 
         camera = np.asarray(self.cell.camera.position, dtype=float)
@@ -787,7 +789,9 @@ class CellController(Node):
                 continue
             objects.append(SceneObject(int(d["instance_id"]), sq, visible_cloud(sq, camera)))
         t0 = time.perf_counter()
-        candidates = push_candidates(objects, source_bin_geometry(self.cell))
+        candidates = fresh_pushes_first(
+            push_candidates(objects, source_bin_geometry(self.cell)), self._streak_pushes
+        )
         q, _ = self._current()
         for push in candidates:
             try:
@@ -796,6 +800,7 @@ class CellController(Node):
                 continue
             timings["planning"] = timings.get("planning", 0.0) + time.perf_counter() - t0
             extra["push"] = push_summary(push)
+            self._streak_pushes.append(push)
             outcome, reason, motion = self._execute(plan, extra, counts, push=True)
             timings["motion"] = motion
             return PickRecord(

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from rgbsq.grasping import BinGeometry, SceneObject
-from rgbsq.grasping.push import PushConfig, push_candidates, wall_gaps
+from rgbsq.grasping.push import PushConfig, fresh_pushes_first, push_candidates, wall_gaps
 from rgbsq.sq import Superquadric
 
 BIN = BinGeometry(np.eye(4), inner_size=(0.40, 0.30, 0.15))
@@ -82,6 +84,26 @@ def test_two_touching_cans_are_pushed_apart():
 def test_can_wedged_between_opposite_walls_gets_no_push():
     narrow = BinGeometry(np.eye(4), inner_size=(0.40, 0.067, 0.15))
     assert push_candidates(_objects(_lying_can(0.0, 0.0)), narrow) == []
+
+
+def test_a_push_that_was_already_done_goes_after_the_other_objects_pushes():
+    # two cans against opposite walls: two pushes, most cramped first
+    first, second = _lying_can(0.0, 0.15 - 0.034), _lying_can(0.0, -0.15 + 0.040)
+    pushes = push_candidates(_objects(first, second), BIN)
+    assert [p.instance_id for p in pushes] == [1, 2]
+    assert fresh_pushes_first(pushes, []) == pushes
+    # can 1 was pushed from (nearly) the same place in the same direction: it did not move
+    # out, so can 2's push goes first; can 1's is still there as the last resort
+    moved = pushes[0].T_world_start.copy()
+    moved[:3, 3] += [0.01, -0.005, 0.0]
+    done = dataclasses.replace(pushes[0], T_world_start=moved)
+    assert [p.instance_id for p in fresh_pushes_first(pushes, [done])] == [2, 1]
+    # the same object pushed elsewhere or the other way is not a repeat
+    far = moved.copy()
+    far[:3, 3] += [0.05, 0.0, 0.0]
+    other_way = dataclasses.replace(done, direction=-done.direction)
+    for earlier in ([dataclasses.replace(done, T_world_start=far)], [other_way]):
+        assert [p.instance_id for p in fresh_pushes_first(pushes, earlier)] == [1, 2]
 
 
 def test_push_config_rejects_out_of_range_values():

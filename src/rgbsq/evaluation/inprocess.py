@@ -239,19 +239,21 @@ def _recover(session, cfg: PickConfig) -> None:
             session._hold_q = np.array(cfg.home)
 
 
-def _push_once(session, objects, q, cfg: PickConfig) -> dict | None:
-    """Plan and run the first reachable wall push on the round's scene ``objects``; its
-    summary, or None."""
+def _push_once(session, objects, q, cfg: PickConfig, earlier: list) -> dict | None:
+    """Plan and run the first reachable wall push on the round's scene ``objects``, pushes that
+    repeat one of ``earlier`` (this streak's, appended to) last; its summary, or None."""
     from rgbsq.cell.oracle import source_bin_geometry
     from rgbsq.cell.push_motion import plan_push_motion
-    from rgbsq.grasping.push import push_candidates, push_summary
+    from rgbsq.grasping.push import fresh_pushes_first, push_candidates, push_summary
 
     cell = session.config.cell
-    for push in push_candidates(list(objects), source_bin_geometry(cell)):
+    candidates = push_candidates(list(objects), source_bin_geometry(cell))
+    for push in fresh_pushes_first(candidates, earlier):
         try:
             plan = plan_push_motion(push, q, cell, cfg)
         except UnreachableGraspError:
             continue
+        earlier.append(push)
         outcome, step, reason, _ = execute_plan(session, plan, cfg)
         if outcome != "success":
             _recover(session, cfg)
@@ -278,7 +280,7 @@ def run_scene(
     start_source, start_target = _counts(session)
     picks: list[PickAttempt] = []
     pushes: list[dict] = []
-    pushes_in_a_row = 0
+    pushes_in_a_row, streak_pushes = 0, []
     failures, stop, rejections = 0, "max_attempts", {}
     while len(picks) < opts.max_attempts:
         states = session.object_states()
@@ -300,7 +302,7 @@ def run_scene(
                 continue
         if plan is None:
             if pushes_in_a_row < opts.max_pushes_in_a_row:
-                push = _push_once(session, round_plan.objects, q, cfg)
+                push = _push_once(session, round_plan.objects, q, cfg, streak_pushes)
                 if push is not None:
                     true_id = round_plan.truth_of.get(int(push["instance"]), 0)
                     push["true_instance"] = true_id
@@ -312,7 +314,7 @@ def run_scene(
             stop = "no grasp" if not result.ranked else "all grasps unreachable"
             rejections = {k: v for k, v in result.rejections.items() if v}
             break
-        pushes_in_a_row = 0
+        pushes_in_a_row, streak_pushes = 0, []
         true_id = round_plan.truth_of.get(int(chosen.instance_id), 0)
         before = _counts(session)[1]
         outcome, step, reason, gap = execute_plan(session, plan, cfg)

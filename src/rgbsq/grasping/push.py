@@ -330,6 +330,35 @@ def _nudge_directions(
     return [d, np.array([-d[1], d[0], 0.0]), np.array([d[1], -d[0], 0.0])]
 
 
+def fresh_pushes_first(
+    candidates: Sequence[PushCandidate],
+    earlier: Sequence[PushCandidate],
+    radius: float = 0.02,
+    max_turn_deg: float = 45.0,
+) -> list[PushCandidate]:
+    """``candidates`` with those that repeat an ``earlier`` push moved to the end (order kept).
+
+    A repeat starts within ``radius`` [m] (horizontally) of an earlier push's start and drags
+    within ``max_turn_deg`` of its direction: the same push planned again from the same place did
+    not free its object (it was pushed and is still where it was, or it came back), so another
+    object's push, if any, goes first. earlier: the pushes since the last grasp was found.
+    """
+    cos_max = math.cos(math.radians(max_turn_deg))
+
+    def repeats(c: PushCandidate) -> bool:
+        start = c.T_world_start[:2, 3]
+        return any(
+            np.linalg.norm(start - e.T_world_start[:2, 3]) <= radius
+            and float(np.dot(c.direction, e.direction)) >= cos_max
+            for e in earlier
+        )
+
+    flags = [repeats(c) for c in candidates]
+    return [c for c, r in zip(candidates, flags, strict=True) if not r] + [
+        c for c, r in zip(candidates, flags, strict=True) if r
+    ]
+
+
 def push_summary(push: PushCandidate) -> dict:
     """JSON-friendly description of a push (for pick logs)."""
     return {

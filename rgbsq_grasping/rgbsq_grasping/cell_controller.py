@@ -59,6 +59,7 @@ from rgbsq.cell import (
     stage_details,
 )
 from rgbsq.cell.attribution import object_at_grasp
+from rgbsq.cell.retry import FailedGrasp, untried_first
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
@@ -508,6 +509,7 @@ class CellController(Node):
         last_scene_ids: list[int] = []
         self._pushes_in_a_row = 0
         self._streak_pushes: list = []  # pushes since a grasp was last found (no repeats first)
+        self._failed_grasps: list = []  # failed grasps since the last success (tried last)
         self._empty_answers = 0
         while True:
             reason = state.stop_reason()
@@ -732,6 +734,7 @@ class CellController(Node):
         self._streak_pushes = []
         q, _ = self._current()
         plan, skipped, chosen = None, [], None
+        cands = [cands[i] for i in untried_first([c[0] for c in cands], self._failed_grasps)]
         for T, width, instance in cands:
             try:
                 plan = plan_pick(T, min(width, grp.GAP_MAX_M), q, self.cell, self.pick_config)
@@ -766,6 +769,10 @@ class CellController(Node):
         if gt:  # simulation: name the true object the grasp went for in the pick log
             extra["target_object"] = object_at_grasp(grasp["position"], gt)
         outcome, reason, motion = self._execute(plan, extra, counts)
+        if outcome == "success":
+            self._failed_grasps = []
+        elif outcome == "failed":
+            self._failed_grasps.append(FailedGrasp.from_tcp(T))
         timings["motion"] = motion
         return PickRecord(
             round_id, int(instance), grasp, timings, outcome, reason, tuple(scene), extra

@@ -23,6 +23,7 @@ import numpy as np
 
 from rgbsq.cell.config import PickConfig
 from rgbsq.cell.outcome import PLACEMENT_SETTLE_S, held_after_close, placed, read_until
+from rgbsq.cell.retry import FailedGrasp, untried_first
 from rgbsq.cell.sequence import (
     PickPlan,
     UnreachableGraspError,
@@ -281,6 +282,7 @@ def run_scene(
     picks: list[PickAttempt] = []
     pushes: list[dict] = []
     pushes_in_a_row, streak_pushes = 0, []
+    failed: list[FailedGrasp] = []  # failed grasps since the last success (tried last)
     failures, stop, rejections = 0, "max_attempts", {}
     while len(picks) < opts.max_attempts:
         states = session.object_states()
@@ -293,7 +295,9 @@ def run_scene(
         round_plan = rounds(session, q)
         result = round_plan.result
         plan, chosen = None, None
-        for c in result.ranked:
+        ranked = list(result.ranked)
+        ranked = [ranked[i] for i in untried_first([c.T_world_tcp for c in ranked], failed)]
+        for c in ranked:
             try:
                 plan = plan_pick(c.T_world_tcp, c.opening, q, session.config.cell, cfg)
                 chosen = c
@@ -332,6 +336,9 @@ def run_scene(
             )
         if outcome != "success":
             _recover(session, cfg)
+            failed.append(FailedGrasp.from_tcp(chosen.T_world_tcp))
+        else:
+            failed = []
         attempt = PickAttempt(
             true_id,
             names.get(true_id, "no true object"),

@@ -505,8 +505,6 @@ class CellController(Node):
         counts = self._counts()
         if counts is not None:
             objects_at_start = counts[0]
-        blocked: set[int] = set()
-        last_scene_ids: list[int] = []
         self._pushes_in_a_row = 0
         self._streak_pushes: list = []  # pushes since a grasp was last found (no repeats first)
         self._failed_grasps: list = []  # failed grasps since the last success (tried last)
@@ -519,9 +517,9 @@ class CellController(Node):
             if counts is not None and counts[0] == 0:
                 state.finish("bin clear: no object left in the source bin")
                 break
-            target = next((i for i in last_scene_ids if i not in blocked), 0) if blocked else 0
-            try:
-                record = self._round(state.rounds + 1, target, counts)
+            try:  # every round plans on all objects: instance ids are new in every image, so
+                # a failed object is not named by its id; rgbsq.cell.retry orders its grasps last
+                record = self._round(state.rounds + 1, counts)
             except Unavailable as error:
                 stopped = self._stop.is_set()
                 state.finish("stopped: shutdown requested" if stopped else f"gave up: {error}")
@@ -533,7 +531,7 @@ class CellController(Node):
                 self.get_logger().error(f"round {state.rounds + 1} failed: {error!r}")
                 record = PickRecord(
                     state.rounds + 1,
-                    int(target),
+                    0,
                     {},
                     dict.fromkeys(TIME_KEYS, 0.0),
                     "error",
@@ -548,11 +546,6 @@ class CellController(Node):
                 break
             self._emit(record)
             state.record(record.outcome)
-            last_scene_ids = [int(s["instance_id"]) for s in record.scene] or last_scene_ids
-            if record.outcome in ("success", "pushed"):
-                blocked.clear()
-            elif record.outcome in ("skipped", "failed") and record.instance:
-                blocked.add(record.instance)
             if record.outcome in ("failed", "pushed", "error") and not self._clear_view():
                 state.finish("the arm is stuck in the camera's view (moves home blocked)")
                 break
@@ -696,9 +689,9 @@ class CellController(Node):
         cv2.imwrite(str(path), cv2.cvtColor(image[1], cv2.COLOR_RGB2BGR))
         return str(path)
 
-    def _round(self, round_id: int, target: int, counts) -> PickRecord | None:
+    def _round(self, round_id: int, counts) -> PickRecord | None:
         requested = time.monotonic()
-        ok, message, cands, scene, timings, gt, details = self._plan(target)
+        ok, message, cands, scene, timings, gt, details = self._plan(0)
         image = self._snapshot(round_id, requested)
         extra = {
             "oracle": self._oracle is not None,
@@ -717,7 +710,7 @@ class CellController(Node):
             # one view in which nothing was found is not an empty bin
             if counts is None and self._empty_answers >= 2:
                 return None
-            return PickRecord(round_id, int(target), {}, timings, "no_grasp", message, (), extra)
+            return PickRecord(round_id, 0, {}, timings, "no_grasp", message, (), extra)
         if not ok:
             if scene and self._pushes_in_a_row < self.p("max_pushes_in_a_row"):
                 pushed = self._push(round_id, scene, timings, extra, counts)
@@ -727,9 +720,7 @@ class CellController(Node):
             # no scene: the plan failed before grasping (busy, a timeout, a stage's error), so
             # it is an error, not the planner's answer that no grasp is left
             outcome = "no_grasp" if scene else "error"
-            return PickRecord(
-                round_id, int(target), {}, timings, outcome, message, tuple(scene), extra
-            )
+            return PickRecord(round_id, 0, {}, timings, outcome, message, tuple(scene), extra)
         self._pushes_in_a_row = 0
         self._streak_pushes = []
         q, _ = self._current()

@@ -10,6 +10,8 @@ pybullet_bridge:
     # depth noise model of camera/depth/image_raw: ideal | tof | mono (see src/rgbsq/sim/README.md)
     depth_noise: ideal
     noise_seed: 0
+    # simulated time a new scene may take to come to rest after its last drop [s]
+    settle_max_s: 30.0
     # camera and joint-state publishing rates [Hz, wall clock]
     camera_rate_hz: 5.0
     joint_state_rate_hz: 50.0

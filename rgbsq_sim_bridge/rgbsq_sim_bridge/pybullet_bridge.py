@@ -92,6 +92,15 @@ class PyBulletBridge(Node):
             "noise_seed", 0, d(description="seed of the depth noise", read_only=True)
         )
         self.declare_parameter(
+            "settle_max_s",
+            30.0,
+            d(
+                description="simulated time a new scene may take to come to rest [s]",
+                floating_point_range=_float_range(0.1, 600.0),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "camera_rate_hz",
             5.0,
             d(
@@ -144,6 +153,7 @@ class PyBulletBridge(Node):
                 real_time_factor=p("real_time_factor").value,
                 depth_noise=p("depth_noise").value,
                 noise_seed=p("noise_seed").value,
+                settle_max_s=p("settle_max_s").value,
             )
         )
         self.world_frame = p("world_frame").value
@@ -349,7 +359,8 @@ class PyBulletBridge(Node):
             response.success, response.message = False, f"reset failed: {error}"
             return response
         response.success = True
-        response.message = f"{len(scene.instances)} objects settled (seed {scene.seed})"
+        state = "at rest" if scene.settled else "still moving at the settle cap"
+        response.message = f"{len(scene.instances)} objects, {state} (seed {scene.seed})"
         response.instance_ids = [int(i.id) for i in scene.instances]
         response.object_names = [i.spec_name for i in scene.instances]
         return response

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rgbsq.errors import ConfigError
+from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.sim.cell import Cell
 from rgbsq.sim.config import CameraConfig, CellConfig
 
@@ -115,3 +115,20 @@ def test_sleeping_pile_wakes_on_contact(cell):
     cell.step(240)
     hit = cell.object_poses()
     assert max(np.linalg.norm(hit[i][:3, 3] - before[i][:3, 3]) for i in before) > 1e-4
+
+
+def test_a_slow_pile_is_handed_back_at_rest_with_a_longer_settle_cap(cell):
+    """Seed 0 with 14 objects is still sliding at the dataset's cap (5 s + 40 steps per
+    object): its first image would not show where the objects are a second later. The robot
+    cell's cap (SimSessionConfig.settle_max_s) lets it come to rest."""
+    short = cell.reset_scene(0, "builtin", 14)
+    assert not short.settled
+    scene = cell.reset_scene(0, "builtin", 14, settle_max_steps=30 * 240)
+    assert scene.settled and scene.settle_steps > short.settle_steps
+    before = cell.object_poses()
+    cell.step(240)  # one more simulated second: nothing moves by more than a millimetre
+    after = cell.object_poses()
+    moved = [np.linalg.norm(after[i][:3, 3] - before[i][:3, 3]) for i in before]
+    assert max(moved) < 1e-3
+    with pytest.raises(InvalidInputError, match="settle_max_steps"):
+        cell.reset_scene(0, "builtin", 2, settle_max_steps=-1)

@@ -44,6 +44,11 @@ class SimSessionConfig:
     path_tolerance_rad: max |q - q_ref| per joint while moving (the UR driver's JTC uses 0.2).
     goal_tolerance_rad: max |q - q_goal| at the end; goal_time_tolerance_s: extra time allowed.
     gripper_timeout_s: simulated time after which a gripper goal ends unreached.
+    settle_max_s: simulated time a new scene may take to come to rest after its last drop
+        (``CellConfig.settle_max_steps``, 5 s, is the dataset's cap): a robot cell hands back a
+        still pile, since a pile still sliding moves the objects between the first image and
+        the first grasp (seen: seed 0, 14 objects, still moving after 7.3 s; at rest after
+        16.1 s).
     """
 
     cell: CellConfig = dataclasses.field(default_factory=CellConfig)
@@ -54,6 +59,7 @@ class SimSessionConfig:
     goal_tolerance_rad: float = 0.01
     goal_time_tolerance_s: float = 1.0
     gripper_timeout_s: float = 3.0
+    settle_max_s: float = 30.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.real_time_factor <= 1000.0:
@@ -67,6 +73,7 @@ class SimSessionConfig:
             "goal_tolerance_rad",
             "goal_time_tolerance_s",
             "gripper_timeout_s",
+            "settle_max_s",
         ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -329,7 +336,12 @@ class SimSession:
         with self._lock:
             if self._active is not None or self._gripper_busy:
                 raise InvalidInputError("cannot reset the scene while the arm or gripper moves")
-            scene = self.cell.reset_scene(seed=seed, object_set=object_set, n_objects=n_objects)
+            scene = self.cell.reset_scene(
+                seed=seed,
+                object_set=object_set,
+                n_objects=n_objects,
+                settle_max_steps=round(self.config.settle_max_s * self.config.cell.physics_hz),
+            )
             self._hold_q = self.cell.robot.joint_positions()
             return scene
 

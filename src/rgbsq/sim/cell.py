@@ -158,11 +158,20 @@ class Cell:
         seed: int,
         object_set: str | Sequence[ObjectSpec] = "builtin",
         n_objects: int = 10,
+        settle_max_steps: int | None = None,
     ) -> SceneInfo:
         """Rebuild the world and drop ``n_objects`` objects, drawn with replacement from
-        ``object_set`` by ``seed``, one by one into the source bin; settle; return the scene."""
+        ``object_set`` by ``seed``, one by one into the source bin; settle; return the scene.
+
+        settle_max_steps: cap on the settling steps after the last drop (plus 40 per object);
+        None = ``config.settle_max_steps``. A pile still moving at the cap is handed back with
+        ``settled=False``.
+        """
         if n_objects < 0:
             raise InvalidInputError(f"n_objects must be >= 0, got {n_objects}")
+        cap = self.config.settle_max_steps if settle_max_steps is None else int(settle_max_steps)
+        if cap < 0:
+            raise InvalidInputError(f"settle_max_steps must be >= 0, got {cap}")
         objects = get_object_set(object_set)
         if len(objects) == 0:
             raise InvalidInputError(f"object set {objects.name!r} is empty")
@@ -174,7 +183,7 @@ class Cell:
             self._drop(spec, rng)
             steps += self.step(40)
         settled = False
-        while steps < self.config.settle_max_steps + 40 * n_objects:
+        while steps < cap + 40 * n_objects:
             steps += self.step(24)
             if self._all_still():
                 settled = True

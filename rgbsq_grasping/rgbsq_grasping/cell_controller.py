@@ -72,6 +72,22 @@ from rgbsq_msgs.srv import GetObjectPoses, PlanGrasp, ResetScene
 SHUTDOWN_WAIT_S = 5.0
 
 
+def outside_both_bins(poses) -> list[dict]:
+    """Objects of a GetObjectPoses reply in neither bin: [{"name", "position" (3,) world [m]}]
+    (dropped during the transfer, bounced off the target bin, pushed over a wall)."""
+    return [
+        {"name": str(name), "position": [float(v) for v in (p.x, p.y, p.z)]}
+        for name, p, src, tgt in zip(
+            poses.object_names,
+            (pose.position for pose in poses.poses),
+            poses.in_source_bin,
+            poses.in_target_bin,
+            strict=True,
+        )
+        if not src and not tgt
+    ]
+
+
 class Unavailable(RuntimeError):
     """A service or action server did not answer in time."""
 
@@ -570,6 +586,7 @@ class CellController(Node):
                 for name, inside in zip(final.object_names, final.in_source_bin, strict=True)
                 if inside
             )
+            summary["outside_bins"] = sorted(o["name"] for o in outside_both_bins(final))
         self._publish_summary(summary)
 
     def _clear_view(self) -> bool:
@@ -886,7 +903,17 @@ class CellController(Node):
             return ("success" if held else "failed"), "", motion
         if after[1] > counts[1]:
             return "success", "", motion
-        return "failed", f"no new object in the target bin ({counts[1]} -> {after[1]})", motion
+        reason = f"no new object in the target bin ({counts[1]} -> {after[1]})"
+        try:
+            lost = outside_both_bins(self._object_states())
+        except Unavailable:
+            lost = []
+        if lost:  # dropped on the way or bounced off: say where it lies
+            extra["outside_bins"] = lost
+            reason += "; out of both bins: " + ", ".join(
+                f"{o['name']} at ({', '.join(f'{v:.2f}' for v in o['position'])}) m" for o in lost
+            )
+        return "failed", reason, motion
 
     def _gripper_safe(self, knuckle: float) -> None:
         try:

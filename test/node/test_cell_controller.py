@@ -243,3 +243,23 @@ def test_sigint_mid_run_ends_the_run_with_a_summary_and_no_traceback(node_graph,
     summary = [r for r in _lines(log) if r.get("summary")]
     assert len(summary) == 1, tail
     assert summary[0]["stop_reason"] == "stopped: shutdown requested", summary
+
+
+def test_objects_in_neither_bin_are_named_with_their_position():
+    from geometry_msgs.msg import Point, Pose
+
+    from rgbsq_grasping.cell_controller import outside_both_bins
+    from rgbsq_msgs.srv import GetObjectPoses
+
+    reply = GetObjectPoses.Response(
+        object_names=["builtin/cup", "builtin/egg", "builtin/ball"],
+        poses=[
+            Pose(position=Point(x=x, y=y, z=z))
+            for x, y, z in ((0.4, -0.28, 0.05), (0.1, 0.02, 0.03), (0.4, 0.28, 0.05))
+        ],
+        in_source_bin=[True, False, False],
+        in_target_bin=[False, False, True],
+    )
+    assert outside_both_bins(reply) == [
+        {"name": "builtin/egg", "position": pytest.approx([0.1, 0.02, 0.03])}
+    ]

@@ -153,3 +153,21 @@ def test_baselines_produce_valid_top_down_grasps(planner_cls):
     # a box wider than the stroke both ways is refused as too wide
     wide = _obj(2, (0.5, 0.0, 0.025), scales=(0.05, 0.05, 0.02))
     assert planner.plan([wide], BASE, bin_geometry).rejections["too_wide"] > 0
+
+
+def test_grasps_that_open_the_fingers_fully_come_after_those_with_margin():
+    """A lying box 78 x 50 mm: closing across its 78 mm (within opening_margin of the stroke,
+    the fingers open fully) is valid but ranked after every grasp across its 50 mm."""
+    cfg = GraspPlannerConfig(exhaustive=True)
+    obj = _obj(1, (0.5, 0.0, 0.02), scales=(0.039, 0.025, 0.02), shapes=(0.2, 0.2))
+    res = GraspPlanner(cfg).plan([obj], BASE, demo_bin())
+    widths = np.array([g.width for g in res.ranked])
+    tight = widths + cfg.opening_margin > cfg.gripper.stroke
+    assert not tight[0] and widths[0] == pytest.approx(0.05, abs=2e-3)
+    wide = GraspPlanner(cfg).plan(
+        [_obj(1, (0.5, 0.0, 0.02), scales=(0.039, 0.039, 0.02), shapes=(0.2, 0.2))],
+        BASE,
+        demo_bin(),
+    )
+    # a box that is 78 mm both ways keeps its only grasps: tight ones are ranked, not dropped
+    assert wide.best is not None and wide.best.width + cfg.opening_margin > cfg.gripper.stroke

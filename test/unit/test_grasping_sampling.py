@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from rgbsq.errors import ConfigError
+from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.grasping import GraspPlannerConfig, SurfaceQuality
 from rgbsq.grasping.quality_gate import RegionQuality, gate
 from rgbsq.grasping.ranking import rank
@@ -130,6 +130,11 @@ def test_rank_top_down_first_then_com_distance():
     assert order.tolist() == [1, 3, 2, 4, 0]
     # without a tolerance the order is by score only
     assert rank(top_down, com, tol=0.0).tolist() == [2, 3, 1, 4, 0]
+    # a tier goes before the COM inside a tie group, never across groups
+    tier = np.array([0, 1, 0, 0, 1])
+    assert rank(top_down, com, tol=0.02, tier=tier).tolist() == [3, 2, 1, 4, 0]
+    with pytest.raises(InvalidInputError, match="tier"):
+        rank(top_down, com, tol=0.02, tier=tier[:3])
 
 
 def test_config_validation():

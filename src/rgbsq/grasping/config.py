@@ -137,7 +137,8 @@ class GraspPlannerConfig:
       branch_tol_rad: max joint change between pre-grasp, grasp and lift on one IK branch.
     Ranking:
       top_down_tol: grasps whose top-down scores differ by less than this are tied and ordered
-        by distance to the SQ's centre of mass.
+        by distance to the SQ's centre of mass, those with width + opening_margin > stroke
+        (the fingers open fully) after the others (:mod:`rgbsq.grasping.ranking`).
       max_ranked: stop once this many valid grasps are found (exhaustive=True checks all).
     Observation check:
       cloud_check: keep a grasp only where the target's observed cloud has points between the

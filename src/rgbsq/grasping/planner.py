@@ -178,7 +178,12 @@ class GraspPlanner:
         keep = np.nonzero(passes)[0]
 
         t = time.perf_counter()
-        order = keep[rank(cands.top_down[keep], cands.com_distance[keep], cfg.top_down_tol)]
+        # grasps that open the fingers fully (width within opening_margin of the stroke) last
+        # inside a tie group: see rgbsq.grasping.ranking
+        tight = (cands.width + cfg.opening_margin > cfg.gripper.stroke).astype(int)
+        order = keep[
+            rank(cands.top_down[keep], cands.com_distance[keep], cfg.top_down_tol, tight[keep])
+        ]
         suffix_max = (
             np.maximum.accumulate(cands.top_down[order][::-1])[::-1] if len(order) else order
         )
@@ -267,9 +272,9 @@ class GraspPlanner:
 
         t = time.perf_counter()
         vidx = np.array([i for i, _, _ in valid], dtype=int)
-        final = rank(cands.top_down[vidx], cands.com_distance[vidx], cfg.top_down_tol)[
-            : cfg.max_ranked
-        ]
+        final = rank(
+            cands.top_down[vidx], cands.com_distance[vidx], cfg.top_down_tol, tight[vidx]
+        )[: cfg.max_ranked]
         ranked = tuple(self._candidate(cands, valid[j], qual) for j in final)
         timings["ranking"] += 1e3 * (time.perf_counter() - t)
         timings["total"] = 1e3 * (time.perf_counter() - t_all)

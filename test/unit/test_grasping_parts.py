@@ -87,3 +87,48 @@ def test_planning_inputs_join_complete_and_pick_targets_like_the_node():
     plain = planning_inputs(fits, None, np.array([0.1, 0.0, 0.7]), None, join_parts=False)
     assert plain.absorbed == {} and plain.targets == [1, 2, 3]
     assert plain.objects[2].sq is disc
+
+
+def _ring(z, r_in, r_out, n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    r = np.sqrt(rng.uniform(r_in**2, r_out**2, n))
+    a = rng.uniform(0, 2 * np.pi, n)
+    return np.stack([r * np.cos(a), r * np.sin(a), np.full(n, z)], 1)
+
+
+def test_the_inside_of_an_upright_cup_seen_through_its_rim_joins_the_rim():
+    from rgbsq.grasping.parts import seen_through_share
+    from rgbsq.grasping.scene_assembly import planning_inputs
+
+    camera = np.array([0.0, 0.0, 0.7])
+    # an open cup 31 mm in radius, 80 mm tall: its rim seen as a floating disc, its inner
+    # floor (radius 25 mm, 12 mm up) through the opening
+    rim = Superquadric([0.031, 0.031, 0.003], [0.1, 1.0], np.eye(3), [0.0, 0.0, 0.077])
+    rim_cloud = _ring(0.080, 0.026, 0.031)
+    inner = Superquadric([0.02, 0.02, 0.003], [0.1, 1.0], np.eye(3), [0.0, 0.0, 0.009])
+    inner_cloud = _ring(0.012, 0.0, 0.02, seed=1)
+    # two boxes stacked beside it: the lower one is seen around the upper one, not through it
+    lower = _box([0.15, 0.0, 0.02], [0.03, 0.03, 0.02])
+    upper = _box([0.15, 0.0, 0.05], [0.02, 0.02, 0.01])
+    top = lower.sample_surface(3000)
+    lower_cloud = top[
+        (top[:, 2] > 0.039) & ((np.abs(top[:, 0] - 0.15) > 0.021) | (np.abs(top[:, 1]) > 0.021))
+    ]
+    fits = [
+        (1, rim, rim_cloud),
+        (2, inner, inner_cloud),
+        (3, lower, lower_cloud),
+        (4, upper, _face_points(upper)),
+    ]
+    assert seen_through_share(rim, inner_cloud, camera) > 0.9
+    assert seen_through_share(upper, lower_cloud, camera) < 0.1
+    assert seen_through_share(inner, rim_cloud, camera) == 0.0  # the rim is above the inside
+    joined, absorbed = absorb_parts(fits, camera_position=camera)
+    assert absorbed == {2: 1} and [f[0] for f in joined] == [1, 3, 4]
+    assert len(joined[0][2]) == len(rim_cloud) + len(inner_cloud)
+    assert absorb_parts(fits)[1] == {}  # without the camera only parts inside an SQ join
+    # the joined rim is then completed down to the floor: a whole cup to grasp
+    scene = planning_inputs(fits, None, camera, floor_z=0.0)
+    assert scene.absorbed == {2: 1}
+    cup = next(o for o in scene.objects if o.instance_id == 1).sq
+    assert cup.sample_surface(2000)[:, 2].min() == pytest.approx(0.0, abs=3e-3)

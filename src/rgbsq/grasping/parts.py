@@ -7,6 +7,17 @@ drag moves one piece into the other. When most of one instance's measured points
 within ``inside_tol`` of) the SQ of a larger instance, that instance is a part of it:
 :func:`absorb_parts` drops its SQ and hands its points to the larger one, whose SQ already
 covers them.
+
+An open container standing upright is cut the other way: the camera sees its rim (fitted as a
+disc floating at the rim's height) and, through the opening, its inner floor (a second
+instance far below the disc). Nothing solid lies under a rim that the camera looks through, so
+when most of an instance's points lie below another SQ and are seen through that SQ's
+cross-section (the camera ray to each point crosses the SQ's centre height inside it), they are
+the container's inside (:func:`seen_through_share`): the rim takes them, and the support step
+(:mod:`rgbsq.grasping.support`) then completes the rim down to the floor. Measured in the graph
+evaluation: the rim of an upright mug was grasped alone, by its top millimetres, and the mug
+was flung off the table in the transfer. Objects stacked on each other do not join this way:
+the camera does not see the lower one through the upper one's top.
 """
 
 from __future__ import annotations
@@ -30,16 +41,42 @@ def share_inside(sq: Superquadric, points: np.ndarray, inside_tol: float) -> flo
     return float(np.mean(sq.radial_distance(pts) <= inside_tol))
 
 
+def seen_through_share(sq: Superquadric, points: np.ndarray, camera_position: np.ndarray) -> float:
+    """Share of ``points`` (N, 3) world [m] that lie below ``sq`` (under its lowest point) and
+    that the camera at ``camera_position`` (3,) sees through it: the ray from the camera to
+    the point crosses the SQ's centre height inside its cross-section. 0 for no points."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        return 0.0
+    c = np.asarray(camera_position, dtype=float).reshape(3)
+    R, scales = np.asarray(sq.rotation, dtype=float), np.asarray(sq.scales, dtype=float)
+    z0 = float(sq.translation[2])
+    bottom = z0 - float(np.abs(R[2, :]) @ scales)  # lowest z of the SQ's bounding box
+    below = pts[:, 2] < bottom
+    dz = pts[:, 2] - c[2]
+    ok = below & (np.abs(dz) > 1e-9) & (c[2] > z0)
+    if not np.any(ok):
+        return 0.0
+    t = (z0 - c[2]) / dz[ok]
+    crossing = c + t[:, None] * (pts[ok] - c)
+    return float(np.count_nonzero(sq.implicit(crossing) < 0.0)) / len(pts)
+
+
 def absorb_parts(
-    fits: Sequence[Fit], inside_tol: float = 0.004, min_share: float = 0.6
+    fits: Sequence[Fit],
+    inside_tol: float = 0.004,
+    min_share: float = 0.6,
+    camera_position: np.ndarray | None = None,
 ) -> tuple[list[Fit], dict[int, int]]:
     """(fits with the parts joined to their hosts, {part id: host id}).
 
     fits: (instance_id, SQ world, measured cloud (N, 3) world [m]). An instance is a part when
     at least ``min_share`` of its points lie within ``inside_tol`` [m] of the SQ of an instance
-    with a larger SQ volume (the host with the largest share wins; a host that is itself a part
-    passes its parts on). Hosts keep their SQ; their cloud gains the parts' points. Order is
-    kept.
+    with a larger SQ volume, or (with ``camera_position``, (3,) world [m]) lie below another
+    SQ and are seen through it (:func:`seen_through_share`: the inside of an open container
+    under its rim). The host with the largest share wins; a host that is itself a part passes
+    its parts on. Hosts keep their SQ; their cloud gains the parts' points. Order is kept.
     """
     if not 0.0 < min_share <= 1.0 or inside_tol < 0.0:
         raise ValueError(
@@ -51,16 +88,22 @@ def absorb_parts(
     for j, (_id_j, _sq_j, cloud_j) in enumerate(fits):
         best, best_share = None, min_share
         for i, (_id_i, sq_i, _c) in enumerate(fits):
-            if i == j or volumes[i] <= volumes[j]:
+            if i == j:
                 continue
-            share = share_inside(sq_i, cloud_j, inside_tol)
+            share = share_inside(sq_i, cloud_j, inside_tol) if volumes[i] > volumes[j] else 0.0
+            if camera_position is not None:
+                share = max(share, seen_through_share(sq_i, cloud_j, camera_position))
             if share >= best_share:
                 best, best_share = i, share
         if best is not None:
             host_of[j] = best
-    for j in list(host_of):  # follow chains to the outermost host (volumes strictly grow)
-        while host_of[j] in host_of:
+    for j in list(host_of):  # follow chains to the outermost host; a cycle keeps its start
+        seen = {j}
+        while host_of.get(j) in host_of and host_of[host_of[j]] not in seen:
+            seen.add(host_of[j])
             host_of[j] = host_of[host_of[j]]
+        if host_of[j] in host_of and host_of[host_of[j]] in seen:
+            del host_of[j]  # j and its host point at each other: neither is a part
     extra: dict[int, list[np.ndarray]] = {}
     for j, i in host_of.items():
         extra.setdefault(i, []).append(np.asarray(fits[j][2], dtype=float).reshape(-1, 3))

@@ -116,7 +116,9 @@ def planning_inputs(
     each SQ down to its support (``floor_z`` not None), score the quality, and keep as targets
     the instances whose depth covers their mask (``counts``: id -> (measured points, mask area
     [px]); None = every instance is a target)."""
-    fits, absorbed = absorb_parts(fits) if join_parts else (list(fits), {})
+    fits, absorbed = (
+        absorb_parts(fits, camera_position=camera_position) if join_parts else (list(fits), {})
+    )
     objects = scene_objects_from_fits(
         fits, camera_position=camera_position, quality_scale_m=quality_scale_m, floor_z=floor_z
     )

@@ -171,3 +171,23 @@ def test_grasps_that_open_the_fingers_fully_come_after_those_with_margin():
     )
     # a box that is 78 mm both ways keeps its only grasps: tight ones are ranked, not dropped
     assert wide.best is not None and wide.best.width + cfg.opening_margin > cfg.gripper.stroke
+
+
+def test_a_cube_is_closed_square_to_its_faces():
+    """A cube turned 25° about z is closed square to two faces, although the sampling also
+    offers straight-down grasps turned onto its edges (the tie-break itself: the rank test)."""
+    from scipy.spatial.transform import Rotation
+
+    from rgbsq.grasping.planner import contact_misalignment_deg
+
+    R = Rotation.from_euler("z", 25, degrees=True).as_matrix()
+    sq = Superquadric(np.full(3, 0.0225), np.array([0.1, 0.1]), R, np.array([0.5, 0.0, 0.0225]))
+    cube = SceneObject(1, sq, observed_cloud(sq, np.random.default_rng(0)))
+    cfg = GraspPlannerConfig(exhaustive=True)
+    best = GraspPlanner(cfg).plan([cube], BASE, demo_bin()).best
+    x = best.T_world_tcp[:3, 0]
+    assert max(abs(x @ R[:, 0]), abs(x @ R[:, 1])) > np.cos(np.radians(1.0))
+    # the planner's sampling does offer turned lines at the same height
+    cands = GraspPlanner(cfg).generate([cube], demo_bin())
+    turn = contact_misalignment_deg(cands, {1: sq})
+    assert turn.min() < 1.0 and np.any((turn > 5.0) & (cands.top_down > 0.999))

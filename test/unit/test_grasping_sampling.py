@@ -137,6 +137,19 @@ def test_rank_top_down_first_then_com_distance():
         rank(top_down, com, tol=0.02, tier=tier[:3])
 
 
+def test_rank_breaks_centre_of_mass_ties_by_contact_alignment():
+    # three straight-down grasps through a cube's centre: turned 10° (0.1 mm nearer the centre
+    # of mass by rounding), square to the faces, and one 8 mm off the centre
+    top_down = np.array([1.0, 1.0, 1.0])
+    com = np.array([0.0001, 0.0003, 0.008])
+    turn = np.array([10.0, 0.0, 0.0])
+    assert rank(top_down, com, tol=0.02, misalignment=turn).tolist() == [0, 1, 2]
+    steps = rank(top_down, com, tol=0.02, misalignment=turn, com_resolution=0.005)
+    assert steps.tolist() == [1, 0, 2]  # same 5 mm step: square first; 8 mm off stays last
+    with pytest.raises(InvalidInputError, match="com_resolution"):
+        rank(top_down, com, tol=0.02, com_resolution=-1.0)
+
+
 def test_config_validation():
     with pytest.raises(ConfigError, match="sigma"):
         GraspPlannerConfig(sigma=1.5)

@@ -139,6 +139,9 @@ class GraspPlannerConfig:
       top_down_tol: grasps whose top-down scores differ by less than this are tied and ordered
         by distance to the SQ's centre of mass, those with width + opening_margin > stroke
         (the fingers open fully) after the others (:mod:`rgbsq.grasping.ranking`).
+      com_resolution: centre-of-mass distances within the same step of this size are tied
+        too, and ordered by how far the contact normals turn from the closing axis (a grasp
+        square to a box's faces before one turned 10° onto its edges).
       max_ranked: stop once this many valid grasps are found (exhaustive=True checks all).
     Observation check:
       cloud_check: keep a grasp only where the target's observed cloud has points between the
@@ -176,6 +179,7 @@ class GraspPlannerConfig:
     sq_mesh_resolution: int = 24
     branch_tol_rad: float = 1.0
     top_down_tol: float = 0.02
+    com_resolution: float = 0.005
     max_ranked: int = 20
     exhaustive: bool = False
     cloud_check: bool = True
@@ -211,6 +215,7 @@ class GraspPlannerConfig:
             "sq_mesh_resolution": (8, 96),
             "branch_tol_rad": (0.05, 6.3),
             "top_down_tol": (0.0, 2.0),
+            "com_resolution": (0.0, 0.1),
             "max_ranked": (1, 100000),
         }
         for f in fields(self):

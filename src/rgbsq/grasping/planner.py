@@ -36,6 +36,7 @@ from rgbsq.grasping.types import (
     SurfaceQuality,
 )
 from rgbsq.robot.gripper import T_TOOL0_TCP
+from rgbsq.sq import Superquadric
 
 _CHUNK = 48
 
@@ -47,6 +48,22 @@ def as_scene_objects(scene: Sequence[SceneObject | tuple]) -> list[SceneObject]:
     if len(set(ids)) != len(ids):
         raise InvalidInputError(f"instance ids must be unique, got {ids}")
     return objs
+
+
+def contact_misalignment_deg(cands: CandidateSet, sqs: dict[int, Superquadric]) -> np.ndarray:
+    """(K,) [deg] per candidate: the larger angle between the closing axis (TCP x) and the SQ's
+    surface normal at either contact (0 for a grasp square to the surface at both pads)."""
+    out = np.zeros(len(cands))
+    x = cands.T_world_tcp[:, :3, 0]
+    for inst in np.unique(cands.instance_id):
+        sel = np.nonzero(cands.instance_id == inst)[0]
+        sq = sqs.get(int(inst))
+        if sq is None or len(sel) == 0:
+            continue
+        n = sq.normals(cands.contacts[sel].reshape(-1, 3)).reshape(-1, 2, 3)
+        cos = np.abs(np.einsum("kij,kj->ki", n, x[sel])).min(axis=1)
+        out[sel] = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+    return out
 
 
 def build_scene(
@@ -181,8 +198,16 @@ class GraspPlanner:
         # grasps that open the fingers fully (width within opening_margin of the stroke) last
         # inside a tie group: see rgbsq.grasping.ranking
         tight = (cands.width + cfg.opening_margin > cfg.gripper.stroke).astype(int)
+        turn = contact_misalignment_deg(cands, {o.instance_id: o.sq for o in target_objs})
         order = keep[
-            rank(cands.top_down[keep], cands.com_distance[keep], cfg.top_down_tol, tight[keep])
+            rank(
+                cands.top_down[keep],
+                cands.com_distance[keep],
+                cfg.top_down_tol,
+                tight[keep],
+                turn[keep],
+                cfg.com_resolution,
+            )
         ]
         suffix_max = (
             np.maximum.accumulate(cands.top_down[order][::-1])[::-1] if len(order) else order
@@ -273,7 +298,12 @@ class GraspPlanner:
         t = time.perf_counter()
         vidx = np.array([i for i, _, _ in valid], dtype=int)
         final = rank(
-            cands.top_down[vidx], cands.com_distance[vidx], cfg.top_down_tol, tight[vidx]
+            cands.top_down[vidx],
+            cands.com_distance[vidx],
+            cfg.top_down_tol,
+            tight[vidx],
+            turn[vidx],
+            cfg.com_resolution,
         )[: cfg.max_ranked]
         ranked = tuple(self._candidate(cands, valid[j], qual) for j in final)
         timings["ranking"] += 1e3 * (time.perf_counter() - t)

@@ -5,6 +5,12 @@ the first remaining candidate (score s0) and holds every candidate with score â‰
 inside a group the candidate closest to its SQ's centre of mass comes first (then the higher
 top-down score, then the input index, so the order is deterministic).
 
+With ``com_resolution`` > 0, distances to the centre of mass are compared in steps of that
+size, and inside a step the candidate with the smaller ``misalignment`` (the angle between
+its contact normals and its closing axis) comes first: on a box, the grasp square to its faces
+before one turned onto its edges (the turned one, at the same distance to the centre of mass,
+let a cube squeeze out of the pads in the graph evaluation).
+
 An optional ``tier`` (lower first) comes before the centre of mass inside a tie group: the
 planner puts grasps that leave the fingers their full opening margin before those that open
 the gripper fully for a width within a few millimetres of its stroke (in the graph evaluation
@@ -24,9 +30,12 @@ def rank(
     com_distance: np.ndarray,
     tol: float,
     tier: np.ndarray | None = None,
+    misalignment: np.ndarray | None = None,
+    com_resolution: float = 0.0,
 ) -> np.ndarray:
     """Indices (K,) of the candidates in ranked order (best first); ``tier`` (K,) int, lower
-    first inside a tie group (None: all equal)."""
+    first inside a tie group (None: all equal); ``misalignment`` (K,) [deg], smaller first
+    among centre-of-mass distances [m] in the same ``com_resolution`` step (0: no steps)."""
     s = np.asarray(top_down, dtype=float).reshape(-1)
     d = np.asarray(com_distance, dtype=float).reshape(-1)
     if s.shape != d.shape:
@@ -34,6 +43,12 @@ def rank(
     t = np.zeros(len(s), dtype=int) if tier is None else np.asarray(tier).reshape(-1)
     if t.shape != s.shape:
         raise InvalidInputError(f"tier {t.shape} and top_down {s.shape} differ in length")
+    m = np.zeros(len(s)) if misalignment is None else np.asarray(misalignment, dtype=float)
+    if m.shape != s.shape:
+        raise InvalidInputError(f"misalignment {m.shape} and top_down {s.shape} differ")
+    if com_resolution < 0:
+        raise InvalidInputError(f"com_resolution must be >= 0, got {com_resolution}")
+    d_step = np.floor(d / com_resolution) if com_resolution > 0 else d
     if tol < 0:
         raise InvalidInputError(f"tol must be >= 0, got {tol}")
     order = np.lexsort((np.arange(len(s)), -s))  # by score desc, stable
@@ -46,4 +61,4 @@ def rank(
         g += 1
         start = max(end, start + 1)
     idx = order
-    return idx[np.lexsort((idx, -ss, d[idx], t[idx], group))]
+    return idx[np.lexsort((idx, -ss, d[idx], m[idx], d_step[idx], t[idx], group))]

@@ -13,9 +13,9 @@ let a cube squeeze out of the pads in the graph evaluation).
 
 An optional ``tier`` (lower first) comes before the centre of mass inside a tie group: the
 planner puts grasps that leave the fingers their full opening margin before those that open
-the gripper fully for a width within a few millimetres of its stroke (in the graph evaluation
-those were the grasps that failed: a lying mug closed end to end at 76 mm, one pad inside its
-open end, hung on the finger at the release; cups closed at 77–79 mm slipped).
+the gripper fully for a width within a few millimetres of its stroke (in four graph
+evaluations 2 of the 8 such grasps failed, against 1 in 20 of the others: a lying mug closed
+end to end at 76 mm, one pad inside its open end, did not reach the target bin).
 """
 
 from __future__ import annotations

@@ -132,3 +132,16 @@ def test_the_inside_of_an_upright_cup_seen_through_its_rim_joins_the_rim():
     assert scene.absorbed == {2: 1}
     cup = next(o for o in scene.objects if o.instance_id == 1).sq
     assert cup.sample_surface(2000)[:, 2].min() == pytest.approx(0.0, abs=3e-3)
+
+
+def test_two_instances_seen_through_each_other_join_once():
+    """Clouds that contradict their SQs can make each instance a part of the other: the cycle
+    is cut, one joins the other, and the joining ends."""
+    camera = np.array([0.0, 0.0, 0.7])
+    a = Superquadric([0.03, 0.03, 0.005], [0.1, 1.0], np.eye(3), [0.0, 0.0, 0.10])
+    b = Superquadric([0.03, 0.03, 0.005], [0.1, 1.0], np.eye(3), [0.0, 0.0, 0.0])
+    a_cloud = _ring(-0.05, 0.0, 0.02)  # below b, seen through it
+    b_cloud = _ring(0.05, 0.0, 0.02, seed=1)  # below a, seen through it
+    joined, absorbed = absorb_parts([(1, a, a_cloud), (2, b, b_cloud)], camera_position=camera)
+    assert len(absorbed) == 1 and len(joined) == 1
+    assert len(joined[0][2]) == len(a_cloud) + len(b_cloud)

@@ -103,7 +103,7 @@ def absorb_parts(
             seen.add(host_of[j])
             host_of[j] = host_of[host_of[j]]
         if host_of[j] in host_of and host_of[host_of[j]] in seen:
-            del host_of[j]  # j and its host point at each other: neither is a part
+            del host_of[j]  # a cycle back to j: j stays a host and keeps the others
     extra: dict[int, list[np.ndarray]] = {}
     for j, i in host_of.items():
         extra.setdefault(i, []).append(np.asarray(fits[j][2], dtype=float).reshape(-1, 3))

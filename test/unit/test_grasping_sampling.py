@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.grasping import GraspPlannerConfig, SurfaceQuality
 from rgbsq.grasping.quality_gate import RegionQuality, gate
-from rgbsq.grasping.ranking import rank
+from rgbsq.grasping.ranking import flagged_last, rank
 from rgbsq.grasping.sampling import chord_lengths, sample_sq_grasps
 from rgbsq.sq import Superquadric
 
@@ -148,6 +148,13 @@ def test_rank_breaks_centre_of_mass_ties_by_contact_alignment():
     assert steps.tolist() == [1, 0, 2]  # same 5 mm step: square first; 8 mm off stays last
     with pytest.raises(InvalidInputError, match="com_resolution"):
         rank(top_down, com, tol=0.02, com_resolution=-1.0)
+
+
+def test_flagged_last_keeps_order_within_both_parts():
+    assert flagged_last([True, False, True, False]) == [1, 3, 0, 2]
+    assert flagged_last([False, False]) == [0, 1]
+    assert flagged_last([True, True]) == [0, 1]
+    assert flagged_last([]) == []
 
 
 def test_config_validation():

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rgbsq.grasping.ranking import flagged_last
+
 
 @dataclass(frozen=True)
 class FailedGrasp:
@@ -54,5 +56,4 @@ def untried_first(
 ) -> list[int]:
     """Indices of ``poses`` (TCP poses (4, 4), best first) with the repeats of ``failed`` moved
     to the end, order otherwise kept; ``kwargs``: :func:`repeats_failed`'s tolerances."""
-    flags = [repeats_failed(T, failed, **kwargs) for T in poses]
-    return [i for i, r in enumerate(flags) if not r] + [i for i, r in enumerate(flags) if r]
+    return flagged_last([repeats_failed(T, failed, **kwargs) for T in poses])

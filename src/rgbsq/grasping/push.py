@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 from rgbsq.errors import ConfigError
 from rgbsq.grasping.config import GraspPlannerConfig, _check_range
 from rgbsq.grasping.planner import build_scene
+from rgbsq.grasping.ranking import flagged_last
 from rgbsq.grasping.types import BinGeometry, SceneObject
 
 
@@ -353,10 +354,7 @@ def fresh_pushes_first(
             for e in earlier
         )
 
-    flags = [repeats(c) for c in candidates]
-    return [c for c, r in zip(candidates, flags, strict=True) if not r] + [
-        c for c, r in zip(candidates, flags, strict=True) if r
-    ]
+    return [candidates[i] for i in flagged_last([repeats(c) for c in candidates])]
 
 
 def push_summary(push: PushCandidate) -> dict:

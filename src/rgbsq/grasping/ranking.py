@@ -20,6 +20,8 @@ end to end at 76 mm, one pad inside its open end, did not reach the target bin).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
@@ -62,3 +64,10 @@ def rank(
         start = max(end, start + 1)
     idx = order
     return idx[np.lexsort((idx, -ss, d[idx], m[idx], d_step[idx], t[idx], group))]
+
+
+def flagged_last(flags: Sequence[bool]) -> list[int]:
+    """Indices 0..K-1 with the flagged ones (``flags`` (K,), e.g. "repeats a failed try")
+    moved to the end, order otherwise kept: a retry or a push tries something new first."""
+    keep = [i for i, f in enumerate(flags) if not f]
+    return keep + [i for i, f in enumerate(flags) if f]

@@ -91,3 +91,56 @@ def test_poorly_measured_instances_are_not_targets():
     assert well_measured(counts, 0.0) == [1, 2, 3, 4]
     with pytest.raises(ValueError, match="min_coverage"):
         well_measured(counts, 1.5)
+
+
+def test_fingers_open_wide_enough_to_come_down_beside_the_measured_points():
+    from rgbsq.grasping.cloud_check import cloud_opening
+
+    cloud = _top_cloud(_box())  # the top face spans y in [-0.02, 0.02]
+    pose = _top_down(0.5, 0.0, 0.04)[None]
+    c = CFG.finger_clearance
+    # opened for a fit 10 mm narrower than the box: widened to clear the points by c
+    wide = cloud_opening(pose, np.array([0.03]), cloud, CFG, c)
+    assert 0.04 + 2 * c - 0.002 <= wide[0] <= 0.04 + 2 * c + 1e-9
+    # an opening that already clears the box is kept
+    assert cloud_opening(pose, np.array([0.06]), cloud, CFG, c)[0] == pytest.approx(0.06)
+    # at most the stroke
+    big_box = Superquadric(
+        np.array([0.03, 0.045, 0.03]), np.array([0.1, 0.1]), np.eye(3), np.array([0.5, 0, 0.03])
+    )
+    big = cloud_opening(pose, np.array([0.05]), _top_cloud(big_box), CFG, c)
+    assert big[0] == pytest.approx(CFG.gripper.stroke)
+    # two stray points far out (flying pixels) do not widen it; points below the tips do not
+    stray = np.array([[0.5, 0.038, 0.05], [0.5, -0.038, 0.05]])
+    below = np.array([[0.5, 0.038, 0.0], [0.5, -0.038, 0.0], [0.5, 0.037, 0.0]])
+    for extra in (stray, below):
+        again = cloud_opening(pose, np.array([0.03]), np.vstack([cloud, extra]), CFG, c)
+        assert again[0] == pytest.approx(wide[0])
+    assert cloud_opening(pose, np.array([0.03]), np.zeros((0, 3)), CFG, c)[0] == 0.03
+
+
+def test_planner_opens_for_the_measured_object_not_only_for_a_narrow_fit():
+    cloud = _top_cloud(_box())  # 60 mm across world x, 40 mm across world y
+    narrow_fit = Superquadric(
+        np.array([0.025, 0.015, 0.03]), np.array([0.1, 0.1]), np.eye(3), np.array([0.5, 0, 0.03])
+    )
+    scene = [SceneObject(1, narrow_fit, cloud)]
+    kw = {"exhaustive": True, "max_tilt_deg": 10.0}
+
+    def clearance_to_the_box(result) -> list[float]:
+        """Per ranked grasp closing along world x or y: half its opening minus the half extent
+        of the box along the closing direction [m] (how far beside the box a finger lands)."""
+        out = []
+        for c in result.ranked:
+            x = c.T_world_tcp[:3, 0]
+            for axis, half in ((0, 0.03), (1, 0.02)):
+                if abs(x[axis]) > 0.99:
+                    out.append(0.5 * c.opening - half)
+        return out
+
+    fixed = GraspPlanner(GraspPlannerConfig(finger_clearance=0.0, **kw)).plan(scene, None, None)
+    widened = GraspPlanner(GraspPlannerConfig(**kw)).plan(scene, None, None)
+    # width + margin for a fit 10 mm narrow: the fingers come down right at the box's edges
+    assert min(clearance_to_the_box(fixed)) < 0.001
+    assert len(clearance_to_the_box(widened)) > 0
+    assert min(clearance_to_the_box(widened)) >= CFG.finger_clearance - 0.002

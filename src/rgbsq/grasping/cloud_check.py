@@ -11,6 +11,14 @@ smaller than the object it shows (a transparent bottle seen in a few depth pixel
 fingers onto the bottle; at most a few stray points may lie more than ``FINGER_TOL_M`` inside
 a finger. The check is a cheap box test in the TCP frame, vectorised over candidates and
 points.
+
+Before the check the fingers are given room from the same cloud (:func:`cloud_opening`): the
+opening is the SQ width plus a fixed margin, and a fit narrower or off-centre by more than half
+that margin put a finger onto the object's edge. In the simulator a U-channel lying on its side
+(walls 6 mm thick, fitted 5.5 mm narrow and 3 mm off-centre) had a finger land 0.6 mm onto a
+wall's top, within the 3 mm allowed into a finger; the channel flipped up onto the finger,
+was carried to the target bin and hung on the open finger there. Such grasps now open wider
+when the stroke allows.
 """
 
 from __future__ import annotations
@@ -28,6 +36,52 @@ STRADDLE_M = 0.005
 FINGER_TOL_M = 0.003
 #: ... and this share of the points between the pads (at least 2 points) may lie deeper
 FINGER_STRAY_SHARE = 0.05
+#: the open fingers come down at least this far [m] beside the target's measured points (less
+#: than half the planner's default opening margin, so a good fit keeps its opening)
+OPENING_CLEARANCE_M = 0.004
+
+
+def cloud_opening(
+    T_world_tcp: np.ndarray,
+    opening: np.ndarray,
+    cloud_world: np.ndarray,
+    cfg: GraspPlannerConfig,
+    clearance: float = OPENING_CLEARANCE_M,
+    chunk: int = 64,
+) -> np.ndarray:
+    """(K,) openings [m], each at least ``opening`` (K,) and at most the stroke, wide enough that
+    the fingers of the K grasps (K, 4, 4) come down ``clearance`` [m] beside the target's
+    measured points (N, 3) [m] that lie in their path: in the TCP frame |y| < finger_width / 2,
+    above the fingertips (z < tip_ahead) and within reach of a fully opened finger
+    (|x| < stroke / 2 + finger_thickness). The outermost points, as many as the finger test of
+    :func:`closing_region_agreement` tolerates (FINGER_STRAY_SHARE, at least 2), are ignored
+    (noise, flying pixels). An empty cloud leaves the openings as they are.
+    """
+    T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
+    op = np.asarray(opening, dtype=float).reshape(-1)
+    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
+    if len(pts) == 0 or len(T) == 0:
+        return op.copy()
+    if len(pts) > MAX_POINTS:
+        pts = pts[np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)]
+    g = cfg.gripper
+    reach = 0.5 * g.stroke + g.finger_thickness
+    out = op.copy()
+    for a in range(0, len(T), chunk):
+        R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
+        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
+        ax = np.abs(local[..., 0])
+        in_path = (np.abs(local[..., 1]) < 0.5 * g.finger_width) & (local[..., 2] < g.tip_ahead)
+        in_path &= ax < reach
+        ax = np.where(in_path, ax, -np.inf)
+        n = in_path.sum(axis=1)
+        stray = np.maximum(2, np.floor(FINGER_STRAY_SHARE * n)).astype(int)
+        ranked = -np.sort(-ax, axis=1)  # largest |x| first
+        k = np.minimum(stray, ranked.shape[1] - 1)
+        outer = ranked[np.arange(len(ranked)), k]
+        need = np.where(n > stray, 2.0 * (outer + clearance), 0.0)
+        out[a : a + chunk] = np.minimum(np.maximum(op[a : a + chunk], need), g.stroke)
+    return out
 
 
 def closing_region_agreement(

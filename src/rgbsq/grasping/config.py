@@ -147,6 +147,10 @@ class GraspPlannerConfig:
       cloud_check: keep a grasp only where the target's observed cloud has points between the
         pads reaching min_pad_overlap above the fingertips (:mod:`rgbsq.grasping.cloud_check`);
         catches grasps planned on a fit that is off the real object.
+      finger_clearance: with cloud_check, the fingers open wider than width + opening_margin
+        (up to the stroke) where that is needed for them to come down this far beside the
+        target's measured points (a fit narrower than the object, or off its centre); 0 = no
+        widening (:func:`rgbsq.grasping.cloud_check.cloud_opening`).
     """
 
     spin_step_deg: float = 15.0
@@ -183,6 +187,7 @@ class GraspPlannerConfig:
     max_ranked: int = 20
     exhaustive: bool = False
     cloud_check: bool = True
+    finger_clearance: float = 0.004
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:
@@ -197,6 +202,7 @@ class GraspPlannerConfig:
             "sym_scale_tol": (0.0, 1.0),
             "sym_step_deg": (1.0, 90.0),
             "opening_margin": (0.0, 0.05),
+            "finger_clearance": (0.0, 0.02),
             "min_opening_margin": (0.0, 0.05),
             "palm_clearance": (0.0, 0.05),
             "min_pad_overlap": (0.0, 0.05),

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.grasping.cloud_check import closing_region_agreement
+from rgbsq.grasping.cloud_check import closing_region_agreement, cloud_opening
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
@@ -219,6 +219,7 @@ class GraspPlanner:
         n_eval = sum(cands.rejected.values()) + int(np.count_nonzero(~passes))
         pos = 0
         clouds = {o.instance_id: o.cloud for o in objects}
+        opening = np.array(cands.opening, dtype=float)  # widened by the cloud check
         if cfg.cloud_check:
             notes += [
                 f"object {o.instance_id}: empty cloud, cloud check skipped"
@@ -233,12 +234,17 @@ class GraspPlanner:
                 t = time.perf_counter()
                 agree = np.zeros(len(chunk), dtype=bool)
                 for inst in np.unique(cands.instance_id[chunk]):
-                    sel = cands.instance_id[chunk] == inst
-                    agree[sel] = closing_region_agreement(
-                        cands.T_world_tcp[chunk[sel]],
-                        cands.opening[chunk[sel]],
-                        clouds[int(inst)],
-                        cfg,
+                    sel = chunk[cands.instance_id[chunk] == inst]
+                    if cfg.finger_clearance > 0.0:
+                        opening[sel] = cloud_opening(
+                            cands.T_world_tcp[sel],
+                            cands.opening[sel],
+                            clouds[int(inst)],
+                            cfg,
+                            cfg.finger_clearance,
+                        )
+                    agree[cands.instance_id[chunk] == inst] = closing_region_agreement(
+                        cands.T_world_tcp[sel], opening[sel], clouds[int(inst)], cfg
                     )
                 rejections["cloud_mismatch"] += int(np.count_nonzero(~agree))
                 n_eval += int(np.count_nonzero(~agree))
@@ -248,7 +254,7 @@ class GraspPlanner:
             prefixes = [f"obj/{i}/" for i in cands.instance_id[chunk]]
             reports = pscene.check_batch(
                 cands.T_world_tcp[chunk],
-                cands.opening[chunk],
+                opening[chunk],
                 width=cands.width[chunk],
                 touch=prefixes,
                 attached=prefixes,
@@ -305,7 +311,7 @@ class GraspPlanner:
             turn[vidx],
             cfg.com_resolution,
         )[: cfg.max_ranked]
-        ranked = tuple(self._candidate(cands, valid[j], qual) for j in final)
+        ranked = tuple(self._candidate(cands, valid[j], qual, opening) for j in final)
         timings["ranking"] += 1e3 * (time.perf_counter() - t)
         timings["total"] = 1e3 * (time.perf_counter() - t_all)
         return PlanResult(
@@ -319,7 +325,11 @@ class GraspPlanner:
         )
 
     def _candidate(
-        self, cands: CandidateSet, entry: tuple[int, np.ndarray | None, bool], qual: np.ndarray
+        self,
+        cands: CandidateSet,
+        entry: tuple[int, np.ndarray | None, bool],
+        qual: np.ndarray,
+        opening: np.ndarray,
     ) -> GraspCandidate:
         i, q, flipped = entry
         T = cands.T_world_tcp[i].copy()
@@ -328,7 +338,7 @@ class GraspPlanner:
         return GraspCandidate(
             T_world_tcp=T,
             width=float(cands.width[i]),
-            opening=float(cands.opening[i]),
+            opening=float(opening[i]),
             approach=T[:3, 2].copy(),
             instance_id=int(cands.instance_id[i]),
             top_down=float(cands.top_down[i]),

@@ -36,9 +36,6 @@ STRADDLE_M = 0.005
 FINGER_TOL_M = 0.003
 #: ... and this share of the points between the pads (at least 2 points) may lie deeper
 FINGER_STRAY_SHARE = 0.05
-#: the open fingers come down at least this far [m] beside the target's measured points (less
-#: than half the planner's default opening margin, so a good fit keeps its opening)
-OPENING_CLEARANCE_M = 0.004
 
 
 def cloud_opening(
@@ -46,16 +43,18 @@ def cloud_opening(
     opening: np.ndarray,
     cloud_world: np.ndarray,
     cfg: GraspPlannerConfig,
-    clearance: float = OPENING_CLEARANCE_M,
+    clearance: float | None = None,
     chunk: int = 64,
 ) -> np.ndarray:
     """(K,) openings [m], each at least ``opening`` (K,) and at most the stroke, wide enough that
-    the fingers of the K grasps (K, 4, 4) come down ``clearance`` [m] beside the target's
-    measured points (N, 3) [m] that lie in their path: in the TCP frame |y| < finger_width / 2,
-    above the fingertips (z < tip_ahead) and within reach of a fully opened finger
-    (|x| < stroke / 2 + finger_thickness). The outermost points, as many as the finger test of
-    :func:`closing_region_agreement` tolerates (FINGER_STRAY_SHARE, at least 2), are ignored
-    (noise, flying pixels). An empty cloud leaves the openings as they are.
+    the fingers of the K grasps (K, 4, 4) come down ``clearance`` [m] (default
+    ``cfg.finger_clearance``, 4 mm: less than half the default opening margin, so a good fit
+    keeps its opening) beside the target's measured points (N, 3) [m] that lie in their path:
+    in the TCP frame |y| < finger_width / 2, above the fingertips (z < tip_ahead) and within
+    reach of a fully opened finger (|x| < stroke / 2 + finger_thickness). The outermost points,
+    as many as the finger test of :func:`closing_region_agreement` tolerates
+    (FINGER_STRAY_SHARE, at least 2), are ignored (noise, flying pixels). An empty cloud leaves
+    the openings as they are.
     """
     T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
     op = np.asarray(opening, dtype=float).reshape(-1)
@@ -65,6 +64,7 @@ def cloud_opening(
     if len(pts) > MAX_POINTS:
         pts = pts[np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)]
     g = cfg.gripper
+    c = cfg.finger_clearance if clearance is None else float(clearance)
     reach = 0.5 * g.stroke + g.finger_thickness
     out = op.copy()
     for a in range(0, len(T), chunk):
@@ -79,7 +79,7 @@ def cloud_opening(
         ranked = -np.sort(-ax, axis=1)  # largest |x| first
         k = np.minimum(stray, ranked.shape[1] - 1)
         outer = ranked[np.arange(len(ranked)), k]
-        need = np.where(n > stray, 2.0 * (outer + clearance), 0.0)
+        need = np.where(n > stray, 2.0 * (outer + c), 0.0)
         out[a : a + chunk] = np.minimum(np.maximum(op[a : a + chunk], need), g.stroke)
     return out
 

@@ -241,7 +241,6 @@ class GraspPlanner:
                             cands.opening[sel],
                             clouds[int(inst)],
                             cfg,
-                            cfg.finger_clearance,
                         )
                     agree[cands.instance_id[chunk] == inst] = closing_region_agreement(
                         cands.T_world_tcp[sel], opening[sel], clouds[int(inst)], cfg

@@ -30,6 +30,10 @@ grasp_planner_node:
     # (see rgbsq.grasping.config.GraspPlannerConfig for why 2 mm / 5 mm)
     gripper_padding_m: 0.002
     voxel_size_m: 0.005
+    # the fingers open to the SQ width + 10 mm, and wider (up to the 85 mm stroke) where the
+    # target's measured cloud needs it for each finger to come down this far beside it [m]
+    # (a fit narrower than the object put a finger on a U-channel's wall); 0 = no widening
+    finger_clearance_m: 0.004
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

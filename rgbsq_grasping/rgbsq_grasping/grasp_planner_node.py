@@ -181,6 +181,18 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "finger_clearance_m",
+            0.004,
+            d(
+                description=(
+                    "the fingers open wider than the SQ width + 10 mm, up to the stroke, to come"
+                    " down this far beside the target's measured points [m]; 0 = no widening"
+                ),
+                floating_point_range=_range(0.0, 0.02),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "voxel_size_m",
             0.005,
             d(
@@ -230,6 +242,7 @@ class GraspPlannerNode(Node):
             lift=p("lift_m").value,
             max_tilt_deg=p("max_tilt_deg").value,
             voxel_size=p("voxel_size_m").value,
+            finger_clearance=p("finger_clearance_m").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value

@@ -73,3 +73,27 @@ def test_pipeline_rounds_plan_on_fitted_sqs_and_score_the_grasped_fit():
     for pick in result.picks:
         assert pick.instance in truth and pick.fit is not None, pick
         assert pick.fit["mte_mm"] < 20.0, pick.fit
+
+
+def test_only_draws_the_named_objects_and_names_unknown_ones():
+    from rgbsq.errors import ConfigError
+    from rgbsq.evaluation.inprocess import scene_objects
+
+    assert scene_objects(PickPhysicsOptions()) == "builtin"
+    specs = scene_objects(PickPhysicsOptions(only=("u_channel", "builtin/cup")))
+    assert sorted(s.name for s in specs) == ["builtin/cup", "builtin/u_channel"]
+    with pytest.raises(ConfigError, match="spoon"):
+        scene_objects(PickPhysicsOptions(only=("u_channel", "spoon")))
+
+
+@pytest.mark.slow
+def test_a_scene_of_only_one_object_holds_just_that_object():
+    from rgbsq.bridge import SimSession, SimSessionConfig
+
+    cfg = PickConfig()
+    opts = PickPhysicsOptions(scenes=1, min_objects=3, max_objects=3, only=("puck",))
+    planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))
+    with SimSession(SimSessionConfig()) as session:
+        result = run_scene(session, 5, 3, OracleRounds(planner), opts, cfg)
+        names = {name for (_i, name, *_rest) in session.object_states()}
+    assert names <= {"builtin/puck"} and result.n_objects == 3

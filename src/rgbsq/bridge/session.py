@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +30,7 @@ from rgbsq.robot import ur5e
 from rgbsq.sim.cell import Cell, SceneInfo
 from rgbsq.sim.config import CellConfig
 from rgbsq.sim.depth_noise import get_noise_model
+from rgbsq.sim.objects import ObjectSpec
 
 CANCELED = 1  # not a control_msgs code: the goal was cancelled by the client
 _MAX_PACING_SLEEP_S = 0.02  # longest pacing sleep of the physics thread [s]
@@ -331,8 +332,11 @@ class SimSession:
         return self._noise_model.apply(out, self._noise_rng)
 
     # ------------------------------------------------------------------------------ scenes
-    def reset_scene(self, seed: int, object_set: str, n_objects: int) -> SceneInfo:
-        """Drop a new seeded scene (the arm goes back home, gripper open). Refused while moving."""
+    def reset_scene(
+        self, seed: int, object_set: str | Sequence[ObjectSpec], n_objects: int
+    ) -> SceneInfo:
+        """Drop a new seeded scene (the arm goes back home, gripper open); ``object_set``: a set
+        name or directory, or the specs to draw from. Refused while moving."""
         with self._lock:
             if self._active is not None or self._gripper_busy:
                 raise InvalidInputError("cannot reset the scene while the arm or gripper moves")

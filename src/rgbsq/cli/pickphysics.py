@@ -23,6 +23,7 @@ def _run(args) -> int:
         depth_noise=args.depth_noise,
         masks=args.masks,
         fit_method=args.fit_method,
+        only=tuple(args.only),
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -48,6 +49,11 @@ def register(sub) -> None:
     p.add_argument("--scenes", type=int, default=8)
     p.add_argument("--seed", type=int, default=0, help="seed of the first scene")
     p.add_argument("--objects", default="builtin")
+    p.add_argument(
+        "--only", nargs="+", default=[], metavar="NAME",
+        help="draw only these objects of the set (e.g. --only u_channel --min-objects 1 "
+        "--max-objects 1: one U-channel alone per scene)",
+    )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)
     p.add_argument("--planner", choices=("sq", "obb", "centroid"), default="sq")

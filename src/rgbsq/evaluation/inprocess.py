@@ -46,7 +46,9 @@ class PickPhysicsOptions:
     perception: ``oracle`` (plan on the true SQs) or ``pipeline`` (plan on the SQs the RGB-SQ
     pipeline fits, :class:`rgbsq.evaluation.rounds.PipelineRounds`); depth_noise: the bridge's
     noise model (``ideal`` | ``tof`` | ``mono``); masks, fit_method: the pipeline's mask
-    backend and fitting method."""
+    backend and fitting method; only: names of the set's objects the scenes draw from
+    (``u_channel`` or ``builtin/u_channel``; empty = all), e.g. one object alone per scene
+    over many seeds to find what a planner cannot pick."""
 
     scenes: int = 8
     seed: int = 0
@@ -62,8 +64,10 @@ class PickPhysicsOptions:
     depth_noise: str = "ideal"
     masks: str = "geometric"
     fit_method: str = "full"
+    only: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "only", tuple(str(n) for n in self.only))
         from rgbsq.evaluation.rounds import PERCEPTION_MODES
 
         if self.perception not in PERCEPTION_MODES:
@@ -134,6 +138,25 @@ class SceneResult:
         d = asdict(self)
         d.update(gsr=self.gsr, clearance=self.clearance)
         return d
+
+
+def scene_objects(opts: PickPhysicsOptions):
+    """The object set the scenes draw from: ``opts.objects``, or the specs of it named in
+    ``opts.only`` (a name matches a spec's full name or the part after its last '/')."""
+    if not opts.only:
+        return opts.objects
+    from rgbsq.sim.objects import get_object_set
+
+    full = get_object_set(opts.objects)
+    wanted = set(opts.only)
+    picked = [k for k, name in enumerate(full.names) if {name, name.rsplit("/", 1)[-1]} & wanted]
+    found = {full.names[k] for k in picked} | {full.names[k].rsplit("/", 1)[-1] for k in picked}
+    unknown = sorted(wanted - found)
+    if unknown:
+        raise ConfigError(
+            f"objects {unknown} are not in the set {full.name!r} (it has {', '.join(full.names)})"
+        )
+    return [full[k] for k in picked]
 
 
 def scene_plan(opts: PickPhysicsOptions) -> list[tuple[int, int]]:
@@ -277,7 +300,7 @@ def run_scene(
     from rgbsq.evaluation.rounds import score_fit
 
     t0 = time.perf_counter()
-    session.reset_scene(seed, opts.objects, n_objects)
+    session.reset_scene(seed, scene_objects(opts), n_objects)
     start_source, start_target = _counts(session)
     picks: list[PickAttempt] = []
     pushes: list[dict] = []

@@ -17,7 +17,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from rgbsq.cell.sequence import (
     plan_retreat_up,
 )
 from rgbsq.errors import ConfigError
+
+if TYPE_CHECKING:
+    from rgbsq.sim.objects import ObjectSpec
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,7 @@ class SceneResult:
         return d
 
 
-def scene_objects(opts: PickPhysicsOptions):
+def scene_objects(opts: PickPhysicsOptions) -> str | list[ObjectSpec]:
     """The object set the scenes draw from: ``opts.objects``, or the specs of it named in
     ``opts.only`` (a name matches a spec's full name or the part after its last '/')."""
     if not opts.only:

@@ -38,13 +38,48 @@ FINGER_TOL_M = 0.003
 FINGER_STRAY_SHARE = 0.05
 
 
+def check_grasps(
+    T_world_tcp: np.ndarray,
+    opening: np.ndarray,
+    cloud_world: np.ndarray,
+    cfg: GraspPlannerConfig,
+    clearance: float | None = None,
+    min_points: int = 8,
+    chunk: int = 64,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(openings (K,) [m], supported (K,) bool) of K grasps (K, 4, 4) with ``opening`` (K,)
+    against the target's measured cloud (N, 3) [m], in one pass over the cloud per chunk of
+    grasps: first each opening is widened (:func:`cloud_opening`, ``clearance`` [m], default
+    ``cfg.finger_clearance``; 0 keeps the openings), then the widened grasp is checked
+    (:func:`closing_region_agreement`). An empty cloud keeps the openings and vetoes nothing.
+    """
+    T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
+    op = np.array(opening, dtype=float).reshape(-1)
+    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
+    if len(pts) == 0 or len(T) == 0:
+        return op, np.ones(len(T), dtype=bool)
+    need = min_points
+    if len(pts) > MAX_POINTS:
+        pick = np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)
+        need = max(3, round(min_points * MAX_POINTS / len(pts)))
+        pts = pts[pick]
+    c = cfg.finger_clearance if clearance is None else float(clearance)
+    ok = np.zeros(len(T), dtype=bool)
+    for a in range(0, len(T), chunk):
+        R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
+        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
+        if c > 0.0:
+            op[a : a + chunk] = _widened(local, op[a : a + chunk], cfg, c)
+        ok[a : a + chunk] = _supported(local, op[a : a + chunk], cfg, need)
+    return op, ok
+
+
 def cloud_opening(
     T_world_tcp: np.ndarray,
     opening: np.ndarray,
     cloud_world: np.ndarray,
     cfg: GraspPlannerConfig,
     clearance: float | None = None,
-    chunk: int = 64,
 ) -> np.ndarray:
     """(K,) openings [m], each at least ``opening`` (K,) and at most the stroke, wide enough that
     the fingers of the K grasps (K, 4, 4) come down ``clearance`` [m] (default
@@ -54,34 +89,10 @@ def cloud_opening(
     reach of a fully opened finger (|x| < stroke / 2 + finger_thickness). The outermost points,
     as many as the finger test of :func:`closing_region_agreement` tolerates
     (FINGER_STRAY_SHARE, at least 2), are ignored (noise, flying pixels). An empty cloud leaves
-    the openings as they are.
+    the openings as they are. (The planner calls :func:`check_grasps`, which does this and the
+    check in one pass.)
     """
-    T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
-    op = np.asarray(opening, dtype=float).reshape(-1)
-    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
-    if len(pts) == 0 or len(T) == 0:
-        return op.copy()
-    if len(pts) > MAX_POINTS:
-        pts = pts[np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)]
-    g = cfg.gripper
-    c = cfg.finger_clearance if clearance is None else float(clearance)
-    reach = 0.5 * g.stroke + g.finger_thickness
-    out = op.copy()
-    for a in range(0, len(T), chunk):
-        R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
-        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
-        ax = np.abs(local[..., 0])
-        in_path = (np.abs(local[..., 1]) < 0.5 * g.finger_width) & (local[..., 2] < g.tip_ahead)
-        in_path &= ax < reach
-        ax = np.where(in_path, ax, -np.inf)
-        n = in_path.sum(axis=1)
-        stray = np.maximum(2, np.floor(FINGER_STRAY_SHARE * n)).astype(int)
-        ranked = -np.sort(-ax, axis=1)  # largest |x| first
-        k = np.minimum(stray, ranked.shape[1] - 1)
-        outer = ranked[np.arange(len(ranked)), k]
-        need = np.where(n > stray, 2.0 * (outer + c), 0.0)
-        out[a : a + chunk] = np.minimum(np.maximum(op[a : a + chunk], need), g.stroke)
-    return out
+    return check_grasps(T_world_tcp, opening, cloud_world, cfg, clearance)[0]
 
 
 def closing_region_agreement(
@@ -90,7 +101,6 @@ def closing_region_agreement(
     cloud_world: np.ndarray,
     cfg: GraspPlannerConfig,
     min_points: int = 8,
-    chunk: int = 64,
 ) -> np.ndarray:
     """(K,) True where the cloud (N, 3) [m] supports the K grasps (K, 4, 4) with openings (K,).
 
@@ -102,47 +112,55 @@ def closing_region_agreement(
     FINGER_TOL_M beyond its pad face, see the module docstring). An empty cloud cannot be checked
     against: every grasp passes (the planner notes it).
     """
-    T = np.asarray(T_world_tcp, dtype=float).reshape(-1, 4, 4)
-    op = np.asarray(opening, dtype=float).reshape(-1)
-    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
-    out = np.zeros(len(T), dtype=bool)
-    if len(pts) == 0:
-        return np.ones(len(T), dtype=bool)
-    need = min_points
-    if len(pts) > MAX_POINTS:
-        pick = np.random.default_rng(0).choice(len(pts), MAX_POINTS, replace=False)
-        need = max(3, round(min_points * MAX_POINTS / len(pts)))
-        pts = pts[pick]
+    return check_grasps(T_world_tcp, opening, cloud_world, cfg, 0.0, min_points)[1]
+
+
+def _widened(local: np.ndarray, op: np.ndarray, cfg: GraspPlannerConfig, c: float) -> np.ndarray:
+    """:func:`cloud_opening` for cloud points ``local`` (k, N, 3) in the TCP frames of k grasps
+    with openings ``op`` (k,)."""
     g = cfg.gripper
-    z_deepest = g.tip_ahead - cfg.min_pad_overlap
-    for a in range(0, len(T), chunk):
-        R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
-        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
-        inside = (
-            (np.abs(local[..., 0]) < 0.5 * op[a : a + chunk, None])
-            & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
-            & (local[..., 2] > -g.palm_behind)
-            & (local[..., 2] < g.tip_ahead)
-        )
-        count = inside.sum(axis=1)
-        first = np.where(inside, local[..., 2], np.inf).min(axis=1)
-        x_lo = np.where(inside, local[..., 0], np.inf).min(axis=1)
-        x_hi = np.where(inside, local[..., 0], -np.inf).max(axis=1)
-        straddle = np.minimum(STRADDLE_M, 0.25 * op[a : a + chunk])
-        beyond_pad = np.abs(local[..., 0]) - 0.5 * op[a : a + chunk, None]
-        in_finger = (
-            (beyond_pad > FINGER_TOL_M)
-            & (beyond_pad < g.finger_thickness)
-            & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
-            & (local[..., 2] > g.tip_ahead - g.finger_length)
-            & (local[..., 2] < g.tip_ahead)
-        ).sum(axis=1)
-        fingers_clear = in_finger <= np.maximum(2, FINGER_STRAY_SHARE * count)
-        out[a : a + chunk] = (
-            (count >= need)
-            & (first <= z_deepest)
-            & (x_lo < -straddle)
-            & (x_hi > straddle)
-            & fingers_clear
-        )
-    return out
+    ax = np.abs(local[..., 0])
+    in_path = (np.abs(local[..., 1]) < 0.5 * g.finger_width) & (local[..., 2] < g.tip_ahead)
+    in_path &= ax < 0.5 * g.stroke + g.finger_thickness
+    ax = np.where(in_path, ax, -np.inf)
+    n = in_path.sum(axis=1)
+    stray = np.maximum(2, np.floor(FINGER_STRAY_SHARE * n)).astype(int)
+    ranked = -np.sort(-ax, axis=1)  # largest |x| first
+    outer = ranked[np.arange(len(ranked)), np.minimum(stray, ranked.shape[1] - 1)]
+    need = np.where(n > stray, 2.0 * (outer + c), 0.0)
+    return np.minimum(np.maximum(op, need), g.stroke)
+
+
+def _supported(
+    local: np.ndarray, op: np.ndarray, cfg: GraspPlannerConfig, need: int
+) -> np.ndarray:
+    """:func:`closing_region_agreement` for cloud points ``local`` (k, N, 3) in the TCP frames
+    of k grasps with openings ``op`` (k,); ``need``: points required between the pads."""
+    g = cfg.gripper
+    inside = (
+        (np.abs(local[..., 0]) < 0.5 * op[:, None])
+        & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
+        & (local[..., 2] > -g.palm_behind)
+        & (local[..., 2] < g.tip_ahead)
+    )
+    count = inside.sum(axis=1)
+    first = np.where(inside, local[..., 2], np.inf).min(axis=1)
+    x_lo = np.where(inside, local[..., 0], np.inf).min(axis=1)
+    x_hi = np.where(inside, local[..., 0], -np.inf).max(axis=1)
+    straddle = np.minimum(STRADDLE_M, 0.25 * op)
+    beyond_pad = np.abs(local[..., 0]) - 0.5 * op[:, None]
+    in_finger = (
+        (beyond_pad > FINGER_TOL_M)
+        & (beyond_pad < g.finger_thickness)
+        & (np.abs(local[..., 1]) < 0.5 * g.finger_width)
+        & (local[..., 2] > g.tip_ahead - g.finger_length)
+        & (local[..., 2] < g.tip_ahead)
+    ).sum(axis=1)
+    fingers_clear = in_finger <= np.maximum(2, FINGER_STRAY_SHARE * count)
+    return (
+        (count >= need)
+        & (first <= g.tip_ahead - cfg.min_pad_overlap)
+        & (x_lo < -straddle)
+        & (x_hi > straddle)
+        & fingers_clear
+    )

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.grasping.cloud_check import closing_region_agreement, cloud_opening
+from rgbsq.grasping.cloud_check import check_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
@@ -234,16 +234,10 @@ class GraspPlanner:
                 t = time.perf_counter()
                 agree = np.zeros(len(chunk), dtype=bool)
                 for inst in np.unique(cands.instance_id[chunk]):
-                    sel = chunk[cands.instance_id[chunk] == inst]
-                    if cfg.finger_clearance > 0.0:
-                        opening[sel] = cloud_opening(
-                            cands.T_world_tcp[sel],
-                            cands.opening[sel],
-                            clouds[int(inst)],
-                            cfg,
-                        )
-                    agree[cands.instance_id[chunk] == inst] = closing_region_agreement(
-                        cands.T_world_tcp[sel], opening[sel], clouds[int(inst)], cfg
+                    mine = cands.instance_id[chunk] == inst
+                    sel = chunk[mine]
+                    opening[sel], agree[mine] = check_grasps(
+                        cands.T_world_tcp[sel], cands.opening[sel], clouds[int(inst)], cfg
                     )
                 rejections["cloud_mismatch"] += int(np.count_nonzero(~agree))
                 n_eval += int(np.count_nonzero(~agree))

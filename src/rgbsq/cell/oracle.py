@@ -23,15 +23,22 @@ from rgbsq.sq import Superquadric
 PLANNERS = ("sq", "obb", "centroid")
 
 
-def make_planner(kind: str = "sq", standoff: float = 0.10, lift: float = 0.10) -> GraspPlanner:
-    """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m]."""
+def make_planner(
+    kind: str = "sq",
+    standoff: float = 0.10,
+    lift: float = 0.10,
+    finger_clearance: float | None = None,
+) -> GraspPlanner:
+    """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m];
+    ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening)."""
     from rgbsq.grasping import GraspPlannerConfig
     from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 
     classes = {"sq": GraspPlanner, "obb": OBBPlanner, "centroid": CentroidPlanner}
     if kind not in classes:
         raise InvalidInputError(f"planner must be one of {PLANNERS}, got {kind!r}")
-    return classes[kind](GraspPlannerConfig(standoff=standoff, lift=lift))
+    extra = {} if finger_clearance is None else {"finger_clearance": float(finger_clearance)}
+    return classes[kind](GraspPlannerConfig(standoff=standoff, lift=lift, **extra))
 
 
 def source_bin_geometry(cell: CellConfig) -> BinGeometry:

@@ -24,6 +24,7 @@ def _run(args) -> int:
         masks=args.masks,
         fit_method=args.fit_method,
         only=tuple(args.only),
+        finger_clearance=args.finger_clearance,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -53,6 +54,10 @@ def register(sub) -> None:
         "--only", nargs="+", default=[], metavar="NAME",
         help="draw only these objects of the set (e.g. --only u_channel --min-objects 1 "
         "--max-objects 1: one U-channel alone per scene)",
+    )  # fmt: skip
+    p.add_argument(
+        "--finger-clearance", type=float, default=None, metavar="M",
+        help="the planner's finger clearance [m] (default its own, 4 mm; 0 = no widening)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

@@ -285,6 +285,11 @@ class SimSession:
             self.cell.robot.command_gripper(
                 knuckle_rad=float(knuckle_rad), speed=speed_mps, force=force_n
             )
+            # Waking restarts every object's 2 s sleep timer: an object held still in the pads
+            # must not be put to sleep the moment the parting pads leave it alone in its
+            # island (graph runs left a can and a pillow at the place height after release;
+            # not reproduced in isolation, so this is a guard, not a measured fix)
+            self.cell.wake_all()
             self._gripper_busy = True
             start = self._sim_time
         try:

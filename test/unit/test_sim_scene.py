@@ -118,12 +118,12 @@ def test_sleeping_pile_wakes_on_contact(cell):
 
 
 def test_a_slow_pile_is_handed_back_at_rest_with_a_longer_settle_cap(cell):
-    """Seed 0 with 14 objects is still sliding at the dataset's cap (5 s + 40 steps per
+    """Seed 23 with 14 objects is still sliding at the dataset's cap (5 s + 40 steps per
     object): its first image would not show where the objects are a second later. The robot
     cell's cap (SimSessionConfig.settle_max_s) lets it come to rest."""
-    short = cell.reset_scene(0, "builtin", 14)
+    short = cell.reset_scene(23, "builtin", 14)
     assert not short.settled
-    scene = cell.reset_scene(0, "builtin", 14, settle_max_steps=30 * 240)
+    scene = cell.reset_scene(23, "builtin", 14, settle_max_steps=30 * 240)
     assert scene.settled and scene.settle_steps > short.settle_steps
     before = cell.object_poses()
     cell.step(240)  # one more simulated second: nothing moves by more than a millimetre
@@ -132,3 +132,20 @@ def test_a_slow_pile_is_handed_back_at_rest_with_a_longer_settle_cap(cell):
     assert max(moved) < 1e-3
     with pytest.raises(InvalidInputError, match="settle_max_steps"):
         cell.reset_scene(0, "builtin", 2, settle_max_steps=-1)
+
+
+def test_a_plate_pressed_into_the_bin_floor_comes_back_up(cell):
+    # A finger pressing a U-channel's 6 mm base into the floor embeds it; the contact must
+    # resolve it upwards (with a 1 cm physics floor it left through the floor's underside)
+    from rgbsq.sim.builtin_objects import builtin_specs
+
+    spec = next(s for s in builtin_specs() if s.name == "builtin/u_channel")
+    cell.reset_scene(0, [spec], 0)
+    T = cell.config.source_bin.T_world_bin.copy()
+    floor_z = float(T[2, 3])
+    T[2, 3] += -0.009 - float(spec.vertices[:, 2].min())  # lowest point 9 mm into the floor
+    iid = cell.add_object(spec, T)
+    cell.step(240)
+    lowest = cell.p.getAABB(cell.body_id(iid), physicsClientId=cell.client)[0][2]
+    assert lowest > floor_z - 0.002, f"lowest point {lowest:.4f} m, floor at {floor_z} m"
+    assert cell.in_bin(iid, "source")

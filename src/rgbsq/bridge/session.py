@@ -48,8 +48,8 @@ class SimSessionConfig:
     settle_max_s: simulated time a new scene may take to come to rest after its last drop
         (``CellConfig.settle_max_steps``, 5 s, is the dataset's cap): a robot cell hands back a
         still pile, since a pile still sliding moves the objects between the first image and
-        the first grasp (seen: seed 0, 14 objects, still moving after 7.3 s; at rest after
-        16.1 s).
+        the first grasp (seen: seed 23, 14 objects, still moving after 7.3 s; at rest after
+        9.8 s).
     """
 
     cell: CellConfig = dataclasses.field(default_factory=CellConfig)

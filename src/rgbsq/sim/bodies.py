@@ -127,14 +127,23 @@ def parts_obj_file(parts: tuple[np.ndarray, ...]) -> Path:
 
 
 def bin_boxes(
-    cfg: BinConfig,
+    cfg: BinConfig, floor_thickness: float | None = None
 ) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
-    """Boxes (full extents, centre) [m] of a bin in its own frame (origin: inner floor centre)."""
+    """Boxes (full extents, centre) [m] of a bin in its own frame (origin: inner floor centre).
+
+    floor_thickness: the floor box's thickness below the inner floor surface (default the
+    wall thickness). The physics body takes a thicker one: a floor box only 1 cm thick lets a
+    thin object pressed into it from above (a finger pushing a 6 mm plate) be resolved out
+    through its underside, whereas a real floor rests on the table and cannot be passed.
+    """
     lx, ly, h = cfg.inner_size
     w = cfg.wall
+    t = w if floor_thickness is None else float(floor_thickness)
+    if not t > 0:
+        raise ValueError(f"floor_thickness must be > 0 m, got {t}")
     ox, oy = lx + 2 * w, ly + 2 * w
     return [
-        ((ox, oy, w), (0.0, 0.0, -w / 2)),
+        ((ox, oy, t), (0.0, 0.0, -t / 2)),
         ((w, oy, h), (-(lx + w) / 2, 0.0, h / 2)),
         ((w, oy, h), ((lx + w) / 2, 0.0, h / 2)),
         ((lx, w, h), (0.0, -(ly + w) / 2, h / 2)),

@@ -33,6 +33,10 @@ from rgbsq.sim.renderer import RaycastRenderer, RenderGeom, RenderOutput, face_a
 
 log = logging.getLogger(__name__)
 
+#: the bins' physics floors reach this far below their drawn 1 cm floor, into the table top
+#: (both static): see bodies.bin_boxes
+_SOLID_FLOOR_BELOW_M = 0.04
+
 SEG_SOURCE_BIN, SEG_TARGET_BIN, SEG_TABLE, SEG_ROBOT = -1, -2, -3, -4
 
 
@@ -118,7 +122,8 @@ class Cell:
             ("target", cfg.target_bin, SEG_TARGET_BIN),
         ):
             boxes = bodies.bin_boxes(bcfg)
-            self.bin_bodies[name] = bodies.spawn_static_boxes(p, c, boxes, bcfg.T_world_bin)
+            solid = bodies.bin_boxes(bcfg, floor_thickness=bcfg.wall + _SOLID_FLOOR_BELOW_M)
+            self.bin_bodies[name] = bodies.spawn_static_boxes(p, c, solid, bcfg.T_world_bin)
             geoms.append(self._static_geom(boxes, bcfg.T_world_bin, label, bcfg.color, label))
         self._static_geoms = geoms
         self.renderer.set_static(geoms)

@@ -338,6 +338,7 @@ def run_scene(
                 if push is not None:
                     true_id = round_plan.truth_of.get(int(push["instance"]), 0)
                     push["true_instance"] = true_id
+                    push["after"] = _whereabouts(session, true_id)
                     pushes.append(push)
                     pushes_in_a_row += 1
                     if log is not None:

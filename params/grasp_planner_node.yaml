@@ -34,6 +34,10 @@ grasp_planner_node:
     # target's measured cloud needs it for each finger to come down this far beside it [m]
     # (a fit narrower than the object put a finger on a U-channel's wall); 0 = no widening
     finger_clearance_m: 0.004
+    # objects left with no valid SQ grasp get straight-down grasps read off their measured
+    # cloud (rgbsq.grasping.cloud_grasps), ranked after every SQ grasp: an upright U-channel
+    # is fitted as the plate of its inner floor, which no SQ grasp can hold
+    cloud_fallback: true
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

@@ -193,6 +193,17 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "cloud_fallback",
+            True,
+            d(
+                description=(
+                    "objects with no valid SQ grasp get straight-down grasps read off their"
+                    " measured cloud, ranked after every SQ grasp (a U-channel fitted as a plate)"
+                ),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "voxel_size_m",
             0.005,
             d(
@@ -243,6 +254,7 @@ class GraspPlannerNode(Node):
             max_tilt_deg=p("max_tilt_deg").value,
             voxel_size=p("voxel_size_m").value,
             finger_clearance=p("finger_clearance_m").value,
+            cloud_fallback=p("cloud_fallback").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value

@@ -7,8 +7,9 @@ geometry_msgs/PoseStamped tcp_pose
 float64 width
 # Unit approach direction in tcp_pose.header.frame_id (equals the TCP +z axis).
 geometry_msgs/Vector3 approach
-# SQ fit quality of the region the grasp was sampled from, [0, 1]; NaN when the planner has
-# none (the OBB and centroid baselines).
+# SQ fit quality of the region the grasp was sampled from, [0, 1]; NaN when the grasp does
+# not come from an SQ (the OBB and centroid baselines; the SQ planner's grasps read off the
+# measured cloud of an object no SQ grasp serves).
 float64 quality
 # Top-down score: dot(-approach, world +z); 1 = straight down.
 float64 top_down_score

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -60,14 +62,21 @@ def test_planner_rejects_grasps_of_a_fit_that_misses_the_observed_object():
     cloud = _top_cloud(true_sq)
     shifted_fit = _box(centre=(0.58, 0.0, 0.03))  # the fit is 8 cm off the measured points
     # near top-down grasps only: a steeply tilted finger can still reach over to the real box
-    planner = GraspPlanner(GraspPlannerConfig(exhaustive=True, max_tilt_deg=10.0))
+    cfg = GraspPlannerConfig(exhaustive=True, max_tilt_deg=10.0, cloud_fallback=False)
+    planner = GraspPlanner(cfg)
     good = planner.plan([SceneObject(1, true_sq, cloud)], None, None)
     bad = planner.plan([SceneObject(1, shifted_fit, cloud)], None, None)
     assert good.best is not None
     assert bad.best is None
     assert bad.rejections["cloud_mismatch"] > 0
-    off = GraspPlanner(GraspPlannerConfig(exhaustive=True, max_tilt_deg=10.0, cloud_check=False))
+    off = GraspPlanner(replace(cfg, cloud_check=False))
     assert off.plan([SceneObject(1, shifted_fit, cloud)], None, None).best is not None
+    # with the cloud fallback the grasps come from the measured box, none from the fit
+    fallback = GraspPlanner(replace(cfg, cloud_fallback=True))
+    res = fallback.plan([SceneObject(1, shifted_fit, cloud)], None, None)
+    assert res.ranked and all(c.source == "cloud" for c in res.ranked)
+    for c in res.ranked:
+        assert abs(c.T_world_tcp[0, 3] - 0.5) < 0.03 and abs(c.T_world_tcp[1, 3]) < 0.03
 
 
 def test_open_fingers_may_not_come_down_through_the_measured_object():

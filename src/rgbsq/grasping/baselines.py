@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from rgbsq.grasping.cloud_grasps import top_down_stack
 from rgbsq.grasping.planner import GraspPlanner
 from rgbsq.grasping.sampling import CandidateSet
 from rgbsq.grasping.types import BinGeometry, SceneObject
@@ -50,6 +51,7 @@ def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 class _TopDownBaseline(GraspPlanner):
     uses_sq_obstacles = False
+    offers_cloud_fallback = False
 
     def _line(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """(grasp centre xy (2,), closing direction xy (2,), width [m])."""
@@ -58,46 +60,24 @@ class _TopDownBaseline(GraspPlanner):
     def generate(
         self, objects: Sequence[SceneObject], bin_geometry: BinGeometry | None
     ) -> CandidateSet:
-        cfg, g = self.config, self.config.gripper
         floor_z = None if bin_geometry is None else float(bin_geometry.T_world_bin[2, 3])
         sets = []
         for o in objects:
             if len(o.cloud) < 3:
                 continue
             centre, d, width = self._line(o.cloud)
-            top = float(o.cloud[:, 2].max())
             bottom = float(o.cloud[:, 2].min()) if floor_z is None else floor_z
-            depth = min(0.5 * (top - bottom), g.palm_behind - cfg.palm_clearance)
-            z0 = top - depth
-            z_min = bottom + g.tip_ahead + cfg.palm_clearance if floor_z is not None else -np.inf
-            zs = np.maximum(z0 + cfg.depth_step * np.arange(cfg.n_depths), z_min)
-            zs = np.unique(zs)
-            x = np.array([d[0], d[1], 0.0])
-            z = np.array([0.0, 0.0, -1.0])
-            R = np.column_stack([x, np.cross(z, x), z])
-            T = np.tile(np.eye(4), (len(zs), 1, 1))
-            T[:, :3, :3] = R
-            T[:, :3, 3] = np.column_stack(
-                [np.full(len(zs), centre[0]), np.full(len(zs), centre[1]), zs]
-            )
-            too_wide = width + cfg.opening_margin > g.stroke
-            if too_wide:
-                sets.append(CandidateSet.empty({"too_wide": len(zs)}))
-                continue
-            n = len(zs)
-            pos = T[:, :3, 3]
-            contacts = np.stack([pos + 0.5 * width * x, pos - 0.5 * width * x], axis=1)
-            com = o.cloud.mean(axis=0)
             sets.append(
-                CandidateSet(
-                    T_world_tcp=T,
-                    width=np.full(n, width),
-                    opening=np.full(n, min(g.stroke, width + cfg.opening_margin)),
-                    contacts=contacts,
-                    top_down=np.ones(n),
-                    com_distance=np.linalg.norm(pos - com, axis=1),
-                    instance_id=np.full(n, o.instance_id),
-                    rejected={},
+                top_down_stack(
+                    centre,
+                    d,
+                    width,
+                    float(o.cloud[:, 2].max()),
+                    bottom,
+                    floor_z,
+                    o.cloud.mean(axis=0),
+                    o.instance_id,
+                    self.config,
                 )
             )
         return CandidateSet.concatenate(sets)

@@ -151,6 +151,10 @@ class GraspPlannerConfig:
         (up to the stroke) where that is needed for them to come down this far beside the
         target's measured points (a fit narrower than the object, or off its centre); 0 = no
         widening (:func:`rgbsq.grasping.cloud_check.cloud_opening`).
+      cloud_fallback: objects left with no valid SQ grasp (every SQ candidate checked) get
+        straight-down grasps read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`:
+        a U-channel fitted as a plate at its inner floor), checked the same way and listed
+        after every SQ grasp.
     """
 
     spin_step_deg: float = 15.0
@@ -188,6 +192,7 @@ class GraspPlannerConfig:
     exhaustive: bool = False
     cloud_check: bool = True
     finger_clearance: float = 0.004
+    cloud_fallback: bool = True
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:

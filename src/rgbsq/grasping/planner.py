@@ -7,7 +7,10 @@ against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning sce
 object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
 no unchecked candidate can still tie with the best one (``exhaustive=True`` checks all). Each
 rejected candidate counts once, under the first test it fails (order of
-:data:`rgbsq.grasping.types.REJECTION_REASONS`).
+:data:`rgbsq.grasping.types.REJECTION_REASONS`). Objects that keep no SQ grasp once every SQ
+candidate was checked get straight-down grasps read off their measured cloud
+(:mod:`rgbsq.grasping.cloud_grasps`, ``cloud_fallback``), checked the same way (no quality
+gate) and ranked after the SQ grasps.
 
 Baselines (:mod:`rgbsq.grasping.baselines`) reuse the same pipeline with their own candidates.
 """
@@ -21,6 +24,7 @@ import numpy as np
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.cloud_check import check_grasps
+from rgbsq.grasping.cloud_grasps import cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
@@ -107,6 +111,7 @@ class GraspPlanner:
 
     name = "sq"
     uses_sq_obstacles = True
+    offers_cloud_fallback = True  # the baselines' own candidates come from the cloud
 
     def __init__(
         self, config: GraspPlannerConfig | None = None, T_tool0_tcp: np.ndarray = T_TOOL0_TCP
@@ -209,15 +214,8 @@ class GraspPlanner:
                 cfg.com_resolution,
             )
         ]
-        suffix_max = (
-            np.maximum.accumulate(cands.top_down[order][::-1])[::-1] if len(order) else order
-        )
         timings["ranking"] = 1e3 * (time.perf_counter() - t)
 
-        t_col = t_ik = 0.0
-        valid: list[tuple[int, np.ndarray | None, bool]] = []  # (index, q (3, 6), flipped)
-        n_eval = sum(cands.rejected.values()) + int(np.count_nonzero(~passes))
-        pos = 0
         clouds = {o.instance_id: o.cloud for o in objects}
         opening = np.array(cands.opening, dtype=float)  # widened by the cloud check
         if cfg.cloud_check:
@@ -226,7 +224,110 @@ class GraspPlanner:
                 for o in target_objs
                 if len(o.cloud) == 0
             ]
-        t_cloud = 0.0
+        stage_s = dict.fromkeys(("cloud_check", "collision", "ik"), 0.0)
+        valid, n_checked = self._check(
+            cands, order, opening, clouds, pscene, T_world_base, q_seed, rejections, stage_s
+        )
+        n_eval = sum(cands.rejected.values()) + int(np.count_nonzero(~passes)) + n_checked
+
+        fb_cands, fb_valid, fb_opening = CandidateSet.empty(), [], np.zeros(0)
+        served = {int(cands.instance_id[i]) for i, _, _ in valid}
+        unserved = [o for o in target_objs if o.instance_id not in served and len(o.cloud)]
+        if (
+            cfg.cloud_fallback
+            and self.offers_cloud_fallback
+            and unserved
+            and len(valid) < cfg.max_ranked
+        ):
+            # every SQ candidate was checked (no early stop) and these objects kept none
+            t = time.perf_counter()
+            fb_cands = CandidateSet.concatenate(
+                [cloud_grasps(o.cloud, o.instance_id, cfg, bin_geometry) for o in unserved]
+            )
+            for k, v in fb_cands.rejected.items():
+                rejections[k] += v
+            n_sampled += len(fb_cands) + sum(fb_cands.rejected.values())
+            fb_order = rank(
+                fb_cands.top_down,
+                fb_cands.com_distance,
+                cfg.top_down_tol,
+                (fb_cands.width + cfg.opening_margin > cfg.gripper.stroke).astype(int),
+                np.zeros(len(fb_cands)),
+                cfg.com_resolution,
+            )
+            timings["cloud_grasps"] = 1e3 * (time.perf_counter() - t)
+            fb_opening = np.array(fb_cands.opening, dtype=float)
+            fb_valid, fb_checked = self._check(
+                fb_cands,
+                fb_order,
+                fb_opening,
+                clouds,
+                pscene,
+                T_world_base,
+                q_seed,
+                rejections,
+                stage_s,
+                limit=cfg.max_ranked - len(valid),
+            )
+            n_eval += sum(fb_cands.rejected.values()) + fb_checked
+        for stage, seconds in stage_s.items():
+            timings[stage] = 1e3 * seconds
+        if T_world_base is None:
+            notes.append("no T_world_base: reachability not checked")
+
+        t = time.perf_counter()
+        vidx = np.array([i for i, _, _ in valid], dtype=int)
+        final = rank(
+            cands.top_down[vidx],
+            cands.com_distance[vidx],
+            cfg.top_down_tol,
+            tight[vidx],
+            turn[vidx],
+            cfg.com_resolution,
+        )[: cfg.max_ranked]
+        ranked = tuple(self._candidate(cands, valid[j], qual, opening) for j in final)
+        nan = np.full(len(fb_cands), np.nan)
+        ranked += tuple(
+            self._candidate(fb_cands, entry, nan, fb_opening, source="cloud")
+            for entry in fb_valid[: cfg.max_ranked - len(ranked)]
+        )
+        timings["ranking"] += 1e3 * (time.perf_counter() - t)
+        timings["total"] = 1e3 * (time.perf_counter() - t_all)
+        return PlanResult(
+            best=ranked[0] if ranked else None,
+            ranked=ranked,
+            rejections=rejections,
+            n_candidates=n_sampled,
+            n_evaluated=n_eval,
+            timings_ms=timings,
+            notes=tuple(notes),
+        )
+
+    def _check(
+        self,
+        cands: CandidateSet,
+        order: np.ndarray,
+        opening: np.ndarray,
+        clouds: dict[int, np.ndarray],
+        pscene: PlanningScene,
+        T_world_base: np.ndarray | None,
+        q_seed: np.ndarray | None,
+        rejections: dict[str, int],
+        stage_s: dict[str, float],
+        limit: int | None = None,
+    ) -> tuple[list[tuple[int, np.ndarray | None, bool]], int]:
+        """Check ``cands`` in ``order`` (chunks): cloud check (widens ``opening`` in place),
+        planning scene, reachability; ([(index, q (3, 6) or None, flipped)], candidates
+        checked). Counts rejections and adds each stage's seconds to ``stage_s``. Stops once
+        ``limit`` (default ``max_ranked``) are valid and no unchecked candidate can tie with
+        the best top-down score (unless ``exhaustive``)."""
+        cfg = self.config
+        limit = cfg.max_ranked if limit is None else limit
+        suffix_max = (
+            np.maximum.accumulate(cands.top_down[order][::-1])[::-1] if len(order) else order
+        )
+        valid: list[tuple[int, np.ndarray | None, bool]] = []
+        n_checked, pos = 0, 0
         while pos < len(order):
             chunk = order[pos : pos + _CHUNK]
             pos += len(chunk)
@@ -240,9 +341,9 @@ class GraspPlanner:
                         cands.T_world_tcp[sel], cands.opening[sel], clouds[int(inst)], cfg
                     )
                 rejections["cloud_mismatch"] += int(np.count_nonzero(~agree))
-                n_eval += int(np.count_nonzero(~agree))
+                n_checked += int(np.count_nonzero(~agree))
                 chunk = chunk[agree]
-                t_cloud += time.perf_counter() - t
+                stage_s["cloud_check"] += time.perf_counter() - t
             t = time.perf_counter()
             prefixes = [f"obj/{i}/" for i in cands.instance_id[chunk]]
             reports = pscene.check_batch(
@@ -260,7 +361,7 @@ class GraspPlanner:
                     free[j] = True
                 else:
                     rejections[reason] += 1
-            t_col += time.perf_counter() - t
+            stage_s["collision"] += time.perf_counter() - t
             t = time.perf_counter()
             idx = chunk[free]
             if T_world_base is not None and len(idx):
@@ -282,40 +383,13 @@ class GraspPlanner:
                 ]
             else:
                 valid += [(int(i), None, False) for i in idx]
-            t_ik += time.perf_counter() - t
-            n_eval += len(chunk)
-            if not cfg.exhaustive and len(valid) >= cfg.max_ranked and pos < len(order):
+            stage_s["ik"] += time.perf_counter() - t
+            n_checked += len(chunk)
+            if not cfg.exhaustive and len(valid) >= limit and pos < len(order):
                 best_score = max(cands.top_down[i] for i, _, _ in valid)
                 if suffix_max[pos] < best_score - cfg.top_down_tol:
                     break
-        timings["cloud_check"] = 1e3 * t_cloud
-        timings["collision"] = 1e3 * t_col
-        timings["ik"] = 1e3 * t_ik
-        if T_world_base is None:
-            notes.append("no T_world_base: reachability not checked")
-
-        t = time.perf_counter()
-        vidx = np.array([i for i, _, _ in valid], dtype=int)
-        final = rank(
-            cands.top_down[vidx],
-            cands.com_distance[vidx],
-            cfg.top_down_tol,
-            tight[vidx],
-            turn[vidx],
-            cfg.com_resolution,
-        )[: cfg.max_ranked]
-        ranked = tuple(self._candidate(cands, valid[j], qual, opening) for j in final)
-        timings["ranking"] += 1e3 * (time.perf_counter() - t)
-        timings["total"] = 1e3 * (time.perf_counter() - t_all)
-        return PlanResult(
-            best=ranked[0] if ranked else None,
-            ranked=ranked,
-            rejections=rejections,
-            n_candidates=n_sampled,
-            n_evaluated=n_eval,
-            timings_ms=timings,
-            notes=tuple(notes),
-        )
+        return valid, n_checked
 
     def _candidate(
         self,
@@ -323,6 +397,7 @@ class GraspPlanner:
         entry: tuple[int, np.ndarray | None, bool],
         qual: np.ndarray,
         opening: np.ndarray,
+        source: str | None = None,
     ) -> GraspCandidate:
         i, q, flipped = entry
         T = cands.T_world_tcp[i].copy()
@@ -340,5 +415,5 @@ class GraspPlanner:
             q_pregrasp=None if q is None else q[0].copy(),
             q_grasp=None if q is None else q[1].copy(),
             q_lift=None if q is None else q[2].copy(),
-            source=self.name,
+            source=self.name if source is None else source,
         )

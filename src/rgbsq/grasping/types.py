@@ -145,7 +145,8 @@ class GraspCandidate:
     quality: min over both contact regions of the mean SQ quality C̄_k (NaN if not available).
     q_pregrasp, q_grasp, q_lift: (6,) UR5e joint angles [rad] of one consistent IK branch,
         None when reachability was not evaluated (e.g. no T_world_base given).
-    source: "sq" or a baseline name.
+    source: "sq", "cloud" (the SQ planner's fallback read off the measured cloud,
+        :mod:`rgbsq.grasping.cloud_grasps`) or a baseline name.
     """
 
     T_world_tcp: np.ndarray

@@ -1,0 +1,184 @@
+"""Top-down grasps read off an object's measured cloud, for objects no SQ grasp serves.
+
+One superquadric cannot describe a non-convex part: an upright U-channel (a 6 mm base and two
+30 mm walls) is fitted as a thin plate at its inner floor, and every grasp of that plate puts
+the fingertips into the bin floor. The part itself is easy to hold: across one wall's length,
+or across a wall's thickness with one finger inside the channel. The cloud shows both.
+
+:func:`cloud_grasps` samples such grasps straight from the cloud: closing lines through
+``n_centres`` points spread over the cloud's footprint (farthest-point order, the centroid
+first), turned in ``n_yaws`` steps over 180°. Each line's section is the cloud within
+``line_band`` of it; the grasp centres on that section, its width is the section's extent along
+the line, and the fingertips go down half the section's height above the bin floor (at most
+the finger length), as the OBB baseline does (:func:`top_down_stack`). Both ends of the section
+must stand ``min_pad_overlap`` above the fingertips, so that each pad closes on measured
+material: a line drawn diagonally over the channel ends on its low floor plate, and closing
+there (the pads meeting the walls' corners at an angle) held nothing or let the channel slip in
+the simulator. The planner then runs every such grasp through the cloud check, the planning
+scene and reachability like any other; no SQ quality applies to them (quality NaN). They are
+listed after every SQ grasp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rgbsq.errors import ConfigError
+from rgbsq.grasping.config import GraspPlannerConfig
+from rgbsq.grasping.sampling import CandidateSet
+from rgbsq.grasping.types import BinGeometry
+
+
+@dataclass(frozen=True)
+class CloudGraspConfig:
+    """Sampling of :func:`cloud_grasps`.
+
+    n_centres: closing-line centres over the cloud footprint (the centroid included).
+    n_yaws: closing directions per centre, evenly over [0°, 180°).
+    line_band: a line's section is the cloud within this horizontal distance of it [m].
+    end_zone: the section's ends are its points within this of its extremes along the line [m].
+    min_section_points: cloud points a line's section needs (fewer: no grasp there).
+    max_points: at most this many cloud points are used (a seeded random subset).
+    """
+
+    n_centres: int = 12
+    n_yaws: int = 12
+    line_band: float = 0.003
+    end_zone: float = 0.004
+    min_section_points: int = 8
+    max_points: int = 1500
+
+    def __post_init__(self) -> None:
+        for name in ("line_band", "end_zone"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not 0.0 < value <= 0.05:
+                raise ConfigError(f"CloudGraspConfig.{name} must be in (0, 0.05] m, got {value!r}")
+        for name, lo, hi in (
+            ("n_centres", 1, 200),
+            ("n_yaws", 1, 180),
+            ("min_section_points", 1, 10000),
+            ("max_points", 50, 100000),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or not lo <= value <= hi:
+                raise ConfigError(
+                    f"CloudGraspConfig.{name} must be an int in [{lo}, {hi}], got {value!r}"
+                )
+
+
+def top_down_stack(
+    centre_xy: np.ndarray,
+    direction_xy: np.ndarray,
+    width: float,
+    top: float,
+    bottom: float,
+    floor_z: float | None,
+    com: np.ndarray,
+    instance_id: int,
+    cfg: GraspPlannerConfig,
+) -> CandidateSet:
+    """Straight-down grasps on one closing line: the deepest with the TCP ``min(h / 2,
+    palm_behind − palm_clearance)`` below ``top`` (h = top − bottom [m]), then up to
+    ``n_depths − 1`` shallower ones ``depth_step`` apart; with a bin (``floor_z``) the
+    fingertips stay ``palm_clearance`` above its floor.
+
+    centre_xy, direction_xy: (2,) grasp centre [m] and unit closing direction; width [m]: the
+    object's extent along it; com: (3,) the object's centre [m] for the ranking distance.
+    A width beyond the stroke (with ``opening_margin``) gives no grasp ("too_wide").
+    """
+    g = cfg.gripper
+    depth = min(0.5 * (top - bottom), g.palm_behind - cfg.palm_clearance)
+    z_min = -np.inf if floor_z is None else floor_z + g.tip_ahead + cfg.palm_clearance
+    zs = np.unique(np.maximum(top - depth + cfg.depth_step * np.arange(cfg.n_depths), z_min))
+    if width + cfg.opening_margin > g.stroke:
+        return CandidateSet.empty({"too_wide": len(zs)})
+    x = np.array([direction_xy[0], direction_xy[1], 0.0])
+    z = np.array([0.0, 0.0, -1.0])
+    n = len(zs)
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:, :3, 3] = np.column_stack([np.full(n, centre_xy[0]), np.full(n, centre_xy[1]), zs])
+    pos = T[:, :3, 3]
+    return CandidateSet(
+        T_world_tcp=T,
+        width=np.full(n, width),
+        opening=np.full(n, min(g.stroke, width + cfg.opening_margin)),
+        contacts=np.stack([pos + 0.5 * width * x, pos - 0.5 * width * x], axis=1),
+        top_down=np.ones(n),
+        com_distance=np.linalg.norm(pos - com, axis=1),
+        instance_id=np.full(n, instance_id),
+        rejected={},
+    )
+
+
+def _spread(xy: np.ndarray, k: int) -> np.ndarray:
+    """Indices of ``k`` points of ``xy`` (N, 2) in farthest-point order from the centroid."""
+    chosen = [int(np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1)))]
+    dist = np.linalg.norm(xy - xy[chosen[0]], axis=1)
+    while len(chosen) < min(k, len(xy)):
+        nxt = int(np.argmax(dist))
+        if dist[nxt] <= 0.0:
+            break
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(xy - xy[nxt], axis=1))
+    return np.array(chosen, dtype=int)
+
+
+def cloud_grasps(
+    cloud_world: np.ndarray,
+    instance_id: int,
+    cfg: GraspPlannerConfig,
+    bin_geometry: BinGeometry | None,
+    config: CloudGraspConfig | None = None,
+) -> CandidateSet:
+    """Straight-down grasp candidates of one object from its measured cloud (N, 3) [m, world]
+    (see the module docstring); empty when the cloud has fewer than ``min_section_points``."""
+    ccfg = config or CloudGraspConfig()
+    pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < ccfg.min_section_points:
+        return CandidateSet.empty()
+    if len(pts) > ccfg.max_points:
+        pts = pts[np.random.default_rng(0).choice(len(pts), ccfg.max_points, replace=False)]
+    floor_z = None if bin_geometry is None else float(bin_geometry.T_world_bin[2, 3])
+    bottom = float(pts[:, 2].min()) if floor_z is None else floor_z
+    com = pts.mean(axis=0)
+    xy = pts[:, :2]
+    yaws = np.pi * np.arange(ccfg.n_yaws) / ccfg.n_yaws
+    dirs = np.column_stack([np.cos(yaws), np.sin(yaws)])  # (Y, 2)
+    normals = np.column_stack([-dirs[:, 1], dirs[:, 0]])
+    tip_ahead = cfg.gripper.tip_ahead
+    sets, shallow = [], 0
+    for c in xy[_spread(xy, ccfg.n_centres)]:
+        rel = xy - c
+        along, across = rel @ dirs.T, rel @ normals.T  # (N, Y)
+        for j in range(len(dirs)):
+            band = np.abs(across[:, j]) < ccfg.line_band
+            if np.count_nonzero(band) < ccfg.min_section_points:
+                continue
+            s, z = along[band, j], pts[band, 2]
+            lo, hi = float(s.min()), float(s.max())
+            ends_top = min(
+                float(z[s < lo + ccfg.end_zone].max()), float(z[s > hi - ccfg.end_zone].max())
+            )
+            stack = top_down_stack(
+                c + 0.5 * (lo + hi) * dirs[j],
+                dirs[j],
+                hi - lo,
+                float(z.max()),
+                bottom,
+                floor_z,
+                com,
+                instance_id,
+                cfg,
+            )
+            tips = stack.T_world_tcp[:, 2, 3] - tip_ahead
+            held = ends_top - tips >= cfg.min_pad_overlap
+            shallow += int(np.count_nonzero(~held))
+            sets.append(stack.take(np.flatnonzero(held)))
+    out = CandidateSet.concatenate(sets)
+    if shallow:
+        out.rejected["cloud_mismatch"] = out.rejected.get("cloud_mismatch", 0) + shallow
+    return out

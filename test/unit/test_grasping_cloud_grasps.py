@@ -1,0 +1,122 @@
+"""Grasps read off the measured cloud, for objects no SQ grasp serves (an upright U-channel)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rgbsq.errors import ConfigError
+from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, SceneObject
+from rgbsq.grasping.cloud_check import check_grasps
+from rgbsq.grasping.cloud_grasps import CloudGraspConfig, cloud_grasps, top_down_stack
+from rgbsq.grasping.types import BinGeometry
+from rgbsq.sq import Superquadric
+
+CFG = GraspPlannerConfig()
+BIN = BinGeometry(np.eye(4), inner_size=(0.40, 0.30, 0.15))  # floor at z = 0
+
+
+def _grid(x0, x1, y0, y1, z, step=0.002):
+    xs, ys = np.meshgrid(np.arange(x0, x1 + 1e-9, step), np.arange(y0, y1 + 1e-9, step))
+    return np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, z)])
+
+
+def _upright_u_cloud():
+    """What a camera above sees of an upright U-channel on the floor: its 6 mm base's top
+    (z = 6 mm, between the walls) and the tops of its two walls (6 mm thick, 36 mm high),
+    60 mm across (x) and 30 mm long (y)."""
+    floor = _grid(-0.022, 0.022, -0.015, 0.015, 0.006)
+    left = _grid(-0.030, -0.024, -0.015, 0.015, 0.036)
+    right = _grid(0.024, 0.030, -0.015, 0.015, 0.036)
+    return np.vstack([floor, left, right])
+
+
+def _plate_fit():
+    """The SQ such a cloud gets: a thin plate at the inner floor."""
+    return Superquadric(
+        scales=np.array([0.024, 0.016, 0.003]),
+        shapes=np.array([0.1, 0.1]),
+        rotation=np.eye(3),
+        translation=np.array([0.0, 0.0, 0.003]),
+    )
+
+
+def test_top_down_stack_depths_and_width_limit():
+    g = CFG.gripper
+    stack = top_down_stack(
+        np.zeros(2), np.array([1.0, 0.0]), 0.03, 0.08, 0.0, 0.0, np.zeros(3), 7, CFG
+    )
+    assert len(stack) == CFG.n_depths
+    depth = min(0.04, g.palm_behind - CFG.palm_clearance)
+    np.testing.assert_allclose(stack.T_world_tcp[0, 2, 3], 0.08 - depth)
+    np.testing.assert_allclose(np.diff(stack.T_world_tcp[:, 2, 3]), CFG.depth_step)
+    np.testing.assert_allclose(stack.T_world_tcp[:, :3, 2], [[0, 0, -1]] * len(stack))
+    np.testing.assert_allclose(stack.T_world_tcp[:, :3, 0], [[1, 0, 0]] * len(stack))
+    assert (stack.instance_id == 7).all()
+    np.testing.assert_allclose(stack.opening, 0.03 + CFG.opening_margin)
+    # a low object: the fingertips stop palm_clearance above the floor
+    low = top_down_stack(
+        np.zeros(2), np.array([1.0, 0.0]), 0.03, 0.004, 0.0, 0.0, np.zeros(3), 1, CFG
+    )
+    assert low.T_world_tcp[:, 2, 3].min() == pytest.approx(g.tip_ahead + CFG.palm_clearance)
+    wide = top_down_stack(
+        np.zeros(2), np.array([1.0, 0.0]), 0.08, 0.05, 0.0, 0.0, np.zeros(3), 1, CFG
+    )
+    assert len(wide) == 0 and wide.rejected["too_wide"] > 0
+
+
+def test_cloud_grasps_of_an_upright_u_channel_hold_a_wall():
+    cloud = _upright_u_cloud()
+    cands = cloud_grasps(cloud, 3, CFG, BIN)
+    assert len(cands) > 0 and (cands.instance_id == 3).all()
+    assert np.allclose(cands.top_down, 1.0)
+    opening, ok = check_grasps(cands.T_world_tcp, cands.opening, cloud, CFG)
+    assert ok.any()
+    # every grasp the measured cloud supports holds the walls: across both (60 mm) or on one
+    # of them; the 6 mm plate between them is too low for the pads
+    x, width = cands.T_world_tcp[ok, 0, 3], cands.width[ok]
+    assert np.all((width > 0.05) | (np.abs(x) > 0.012)), (x, width)
+    assert np.all(opening[ok] <= CFG.gripper.stroke + 1e-12)
+    # a wall's length is 30 mm: some supported grasp closes along it
+    along_y = np.abs(cands.T_world_tcp[ok, 1, 0]) > 0.999
+    assert along_y.any()
+    np.testing.assert_allclose(cands.width[ok][along_y], 0.030, atol=0.003)
+
+
+def test_cloud_grasps_need_a_cloud():
+    assert len(cloud_grasps(np.zeros((3, 3)), 1, CFG, BIN)) == 0
+    with pytest.raises(ConfigError, match="n_yaws"):
+        CloudGraspConfig(n_yaws=0)
+
+
+def test_planner_falls_back_to_cloud_grasps_only_where_the_sq_gives_none():
+    cloud = _upright_u_cloud()
+    u = SceneObject(1, _plate_fit(), cloud)
+    box_sq = Superquadric(
+        scales=np.array([0.02, 0.02, 0.02]),
+        shapes=np.array([0.2, 0.2]),
+        rotation=np.eye(3),
+        translation=np.array([0.12, 0.0, 0.02]),
+    )
+    box_cloud = box_sq.sample_surface(2000, rng=np.random.default_rng(0))
+    box_cloud = box_cloud[box_cloud[:, 2] > 0.035]  # its top, as a camera above sees it
+    box = SceneObject(2, box_sq, box_cloud)
+    cfg = replace(CFG, exhaustive=True, max_ranked=10000)
+    off = GraspPlanner(replace(cfg, cloud_fallback=False)).plan([u, box], None, BIN)
+    assert off.ranked and {c.instance_id for c in off.ranked} == {2}
+    on = GraspPlanner(cfg).plan([u, box], None, BIN)
+    sources = {(c.instance_id, c.source) for c in on.ranked}
+    assert (2, "sq") in sources and (1, "cloud") in sources
+    assert (2, "cloud") not in sources and (1, "sq") not in sources
+    first_cloud = next(k for k, c in enumerate(on.ranked) if c.source == "cloud")
+    assert all(c.source == "sq" for c in on.ranked[:first_cloud])
+    assert all(c.source == "cloud" for c in on.ranked[first_cloud:])
+    assert all(np.isnan(c.quality) for c in on.ranked[first_cloud:])
+    assert "cloud_grasps" in on.timings_ms
+    # with max_ranked SQ grasps found already the fallback is not sampled (it would only add
+    # grasps ranked after them)
+    lazy = GraspPlanner(replace(CFG, max_ranked=5)).plan([u, box], None, BIN)
+    assert len(lazy.ranked) == 5 and all(c.source == "sq" for c in lazy.ranked)
+    assert "cloud_grasps" not in lazy.timings_ms

@@ -45,7 +45,12 @@ class GeometricMaskConfig:
         smooth_sigma_px: Gaussian smoothing of the depth used for normals [px].
         median_px: median filter on the depth before everything (0 = off; 5 for noisy ToF).
         color_edge: CIELAB distance (8-bit scale) between neighbours that is a boundary; 0 = off.
-        min_area_px: components smaller than this are dropped [px].
+        min_area_px: components smaller than this are dropped [px]. 40, not 120: the top of
+            an upright U-channel's 6 mm wall, cut off by depth jumps on both sides, is a
+            strip of ~100 px at 0.6 m; dropped, the channel was fitted as the plate of its
+            inner floor and had no grasp (40 scenes of a U-channel alone, with the planner's
+            cloud fallback: 39 placed in 41 attempts with 40 px, 34 in 61 with 120). Pieces
+            under the fitter's 50 points are still reported as bad clouds, not fitted.
         grow_radius_px: boundary pixels at most this far from a component join it [px].
         grow_depth_tol: ... when their depth is within this of the nearest component pixel [m].
         fill_holes: inpaint invalid depth (ToF dropouts on shiny surfaces, edge holes) from its
@@ -63,7 +68,7 @@ class GeometricMaskConfig:
     smooth_sigma_px: float = 1.0
     median_px: int = 0
     color_edge: float = 40.0
-    min_area_px: int = 120
+    min_area_px: int = 40
     grow_radius_px: float = 8.0
     grow_depth_tol: float = 0.012
     fill_holes: bool = True

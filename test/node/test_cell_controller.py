@@ -182,7 +182,10 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
         p1 = next(d for d in after["extra"]["ground_truth"] if d["instance_id"] == target)
         moved = np.subtract(p1["translation"], p0["translation"])[:2]
         along = float(moved @ np.array(push["direction"][:2]))
-        assert along > -0.005, (push, moved)  # never pushed the wrong way
+        # a push the wrong way would move its target about its whole distance backwards; a
+        # box the fingers tip over under the press moves its centre back a little (seen: 9 mm
+        # of a 35 mm push, the box turned onto another face)
+        assert along > -0.3 * push["distance"], (push, moved)
         moves.append(along)
     # how far a push moves an object is physics (tested in test_grasping_push.py); here the
     # pushes must touch something: some object moved at least a millimetre

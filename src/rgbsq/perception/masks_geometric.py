@@ -49,7 +49,7 @@ class GeometricMaskConfig:
             an upright U-channel's 6 mm wall, cut off by depth jumps on both sides, is a
             strip of ~100 px at 0.6 m; dropped, the channel was fitted as the plate of its
             inner floor and had no grasp (40 scenes of a U-channel alone, with the planner's
-            cloud fallback: 39 placed in 41 attempts with 40 px, 34 in 61 with 120). Pieces
+            cloud fallback: 39 placed in 41 attempts with 40 px, 38 in 56 with 120). Pieces
             under the fitter's 50 points are still reported as bad clouds, not fitted.
         grow_radius_px: boundary pixels at most this far from a component join it [px].
         grow_depth_tol: ... when their depth is within this of the nearest component pixel [m].

@@ -241,6 +241,10 @@ class SimSession:
             )
             active.desired = self.cell.robot.joint_positions()
             self._active = active
+            # as on every gripper command (see there): an object asleep in the pads since the
+            # last pause must not be left in the air when the arm moves on (in-process, a can
+            # stayed at the transfer height, 0.29 m above the target bin, after the place move)
+            self.cell.wake_all()
         last_feedback = 0.0
         try:
             while active.code is None:

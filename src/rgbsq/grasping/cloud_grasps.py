@@ -9,8 +9,8 @@ or across a wall's thickness with one finger inside the channel. The cloud shows
 ``n_centres`` points spread over the cloud's footprint (farthest-point order, the centroid
 first), turned in ``n_yaws`` steps over 180°. Each line's section is the cloud within
 ``line_band`` of it; the grasp centres on that section, its width is the section's extent along
-the line, and the fingertips go down half the section's height above the bin floor (at most
-the finger length), as the OBB baseline does (:func:`top_down_stack`). Both ends of the section
+the line, and the TCP goes down half the section's height above the bin floor (at most the
+finger length), as the OBB baseline does (:func:`top_down_stack`). Both ends of the section
 must stand ``min_pad_overlap`` above the fingertips, so that each pad closes on measured
 material: a line drawn diagonally over the channel ends on its low floor plate, and closing
 there (the pads meeting the walls' corners at an angle) held nothing or let the channel slip in

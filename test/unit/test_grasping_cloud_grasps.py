@@ -120,3 +120,12 @@ def test_planner_falls_back_to_cloud_grasps_only_where_the_sq_gives_none():
     lazy = GraspPlanner(replace(CFG, max_ranked=5)).plan([u, box], None, BIN)
     assert len(lazy.ranked) == 5 and all(c.source == "sq" for c in lazy.ranked)
     assert "cloud_grasps" not in lazy.timings_ms
+
+
+def test_make_planner_passes_the_fallback_switch():
+    from rgbsq.cell.oracle import make_planner
+
+    assert make_planner("sq").config.cloud_fallback
+    assert not make_planner("sq", cloud_fallback=False).config.cloud_fallback
+    # the baselines' own candidates come from the cloud: they never add the fallback
+    assert not make_planner("obb").offers_cloud_fallback

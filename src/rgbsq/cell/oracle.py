@@ -28,9 +28,12 @@ def make_planner(
     standoff: float = 0.10,
     lift: float = 0.10,
     finger_clearance: float | None = None,
+    cloud_fallback: bool = True,
 ) -> GraspPlanner:
     """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m];
-    ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening)."""
+    ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening);
+    ``cloud_fallback``: the SQ planner's grasps read off the cloud of objects no SQ grasp
+    serves (:mod:`rgbsq.grasping.cloud_grasps`)."""
     from rgbsq.grasping import GraspPlannerConfig
     from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 
@@ -38,7 +41,10 @@ def make_planner(
     if kind not in classes:
         raise InvalidInputError(f"planner must be one of {PLANNERS}, got {kind!r}")
     extra = {} if finger_clearance is None else {"finger_clearance": float(finger_clearance)}
-    return classes[kind](GraspPlannerConfig(standoff=standoff, lift=lift, **extra))
+    config = GraspPlannerConfig(
+        standoff=standoff, lift=lift, cloud_fallback=bool(cloud_fallback), **extra
+    )
+    return classes[kind](config)
 
 
 def source_bin_geometry(cell: CellConfig) -> BinGeometry:

@@ -52,7 +52,8 @@ class PickPhysicsOptions:
     backend and fitting method; only: names of the set's objects the scenes draw from
     (``u_channel`` or ``builtin/u_channel``; empty = all), e.g. one object alone per scene
     over many seeds to find what a planner cannot pick; finger_clearance: the planner's
-    ``finger_clearance`` [m] (None = its default, 0 = no widening of the openings)."""
+    ``finger_clearance`` [m] (None = its default, 0 = no widening of the openings);
+    cloud_fallback: the SQ planner's fallback grasps read off the measured cloud."""
 
     scenes: int = 8
     seed: int = 0
@@ -70,6 +71,7 @@ class PickPhysicsOptions:
     fit_method: str = "full"
     only: tuple[str, ...] = ()
     finger_clearance: float | None = None
+    cloud_fallback: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))
@@ -426,7 +428,13 @@ def run_pick_physics(
     from rgbsq.evaluation.rounds import OracleRounds, PipelineRounds, depth_alignment_for
 
     cfg = cfg or PickConfig()
-    planner = make_planner(opts.planner, cfg.standoff, min(cfg.lift, 0.10), opts.finger_clearance)
+    planner = make_planner(
+        opts.planner,
+        cfg.standoff,
+        min(cfg.lift, 0.10),
+        opts.finger_clearance,
+        opts.cloud_fallback,
+    )
     scenes = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
         if opts.perception == "pipeline":

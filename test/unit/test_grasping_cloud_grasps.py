@@ -87,8 +87,8 @@ def test_cloud_grasps_of_an_upright_u_channel_hold_a_wall():
 
 def test_cloud_grasps_need_a_cloud():
     assert len(cloud_grasps(np.zeros((3, 3)), 1, CFG, BIN)) == 0
-    with pytest.raises(ConfigError, match="n_yaws"):
-        CloudGraspConfig(n_yaws=0)
+    with pytest.raises(ConfigError, match="extra_yaws_deg"):
+        CloudGraspConfig(extra_yaws_deg=(90.0,))
 
 
 def test_planner_falls_back_to_cloud_grasps_only_where_the_sq_gives_none():

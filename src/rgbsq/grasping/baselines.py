@@ -18,35 +18,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
-from rgbsq.grasping.cloud_grasps import top_down_stack
+from rgbsq.grasping.cloud_grasps import min_area_rectangle, top_down_stack
 from rgbsq.grasping.planner import GraspPlanner
 from rgbsq.grasping.sampling import CandidateSet
 from rgbsq.grasping.types import BinGeometry, SceneObject
-
-
-def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre (2,), axes (2, 2) rows = unit sides, extents (2,) [m]) of the minimum-area
-    rectangle around points (N, 2) (rotating calipers over the convex-hull edges)."""
-    pts = np.asarray(xy, dtype=float)
-    try:
-        hull = pts[ConvexHull(pts).vertices]
-    except (QhullError, ValueError):
-        hull = pts
-    edges = np.diff(np.vstack([hull, hull[:1]]), axis=0)
-    edges = edges[np.linalg.norm(edges, axis=1) > 1e-12]
-    if len(edges) == 0:
-        edges = np.array([[1.0, 0.0]])
-    u = edges / np.linalg.norm(edges, axis=1, keepdims=True)
-    v = np.column_stack([-u[:, 1], u[:, 0]])
-    pu, pv = hull @ u.T, hull @ v.T  # (H, E)
-    ext_u, ext_v = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
-    k = int(np.argmin(ext_u * ext_v))
-    mid_u = 0.5 * (pu[:, k].min() + pu[:, k].max())
-    mid_v = 0.5 * (pv[:, k].min() + pv[:, k].max())
-    centre = mid_u * u[k] + mid_v * v[k]
-    return centre, np.stack([u[k], v[k]]), np.array([ext_u[k], ext_v[k]])
 
 
 class _TopDownBaseline(GraspPlanner):

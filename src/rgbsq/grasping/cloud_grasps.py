@@ -7,7 +7,13 @@ or across a wall's thickness with one finger inside the channel. The cloud shows
 
 :func:`cloud_grasps` samples such grasps straight from the cloud: closing lines through
 ``n_centres`` points spread over the cloud's footprint (farthest-point order, the centroid
-first), turned in ``n_yaws`` steps over 180°. Each line's section is the cloud within
+first), along the two sides of the footprint's minimum-area rectangle and 15° either side of
+them (``extra_yaws_deg``). Diagonal lines are left out: across a lying bottle a line 60° off
+its axis meets the round surface obliquely, and six such grasps in a row (lines every 15°)
+let the bottle slip during the lift in a graph evaluation; a U-channel alone over 40 seeds was
+placed 39 times with lines every 15°, 38 with these six, 34 with the two sides only (36 with
+these six and the floor rule of :func:`cloud_grasps`). Each
+line's section is the cloud within
 ``line_band`` of it; the grasp centres on that section, its width is the section's extent along
 the line, and the TCP goes down half the section's height above the bin floor (at most the
 finger length), as the OBB baseline does (:func:`top_down_stack`). Both ends of the section
@@ -24,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from rgbsq.errors import ConfigError
 from rgbsq.grasping.config import GraspPlannerConfig
@@ -36,28 +43,34 @@ class CloudGraspConfig:
     """Sampling of :func:`cloud_grasps`.
 
     n_centres: closing-line centres over the cloud footprint (the centroid included).
-    n_yaws: closing directions per centre, evenly over [0°, 180°).
+    extra_yaws_deg: closing directions turned this much from the footprint rectangle's sides,
+        besides the sides themselves [deg].
     line_band: a line's section is the cloud within this horizontal distance of it [m].
     end_zone: the section's ends are its points within this of its extremes along the line [m].
     min_section_points: cloud points a line's section needs (fewer: no grasp there).
     max_points: at most this many cloud points are used (a seeded random subset).
+    max_floor_gap: with a bin, only objects whose cloud comes this close to its floor get
+        grasps [m] (see :func:`cloud_grasps`).
     """
 
     n_centres: int = 12
-    n_yaws: int = 12
+    extra_yaws_deg: tuple[float, ...] = (-15.0, 15.0)
     line_band: float = 0.003
     end_zone: float = 0.004
     min_section_points: int = 8
     max_points: int = 1500
+    max_floor_gap: float = 0.015
 
     def __post_init__(self) -> None:
-        for name in ("line_band", "end_zone"):
+        yaws = tuple(self.extra_yaws_deg)
+        if not all(isinstance(a, int | float) and -90.0 < a < 90.0 for a in yaws):
+            raise ConfigError(f"CloudGraspConfig.extra_yaws_deg must lie in (-90, 90), got {yaws}")
+        for name in ("line_band", "end_zone", "max_floor_gap"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not 0.0 < value <= 0.05:
                 raise ConfigError(f"CloudGraspConfig.{name} must be in (0, 0.05] m, got {value!r}")
         for name, lo, hi in (
             ("n_centres", 1, 200),
-            ("n_yaws", 1, 180),
             ("min_section_points", 1, 10000),
             ("max_points", 50, 100000),
         ):
@@ -113,6 +126,29 @@ def top_down_stack(
     )
 
 
+def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre (2,), axes (2, 2) rows = unit sides, extents (2,) [m]) of the minimum-area
+    rectangle around points (N, 2) (rotating calipers over the convex-hull edges)."""
+    pts = np.asarray(xy, dtype=float)
+    try:
+        hull = pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        hull = pts
+    edges = np.diff(np.vstack([hull, hull[:1]]), axis=0)
+    edges = edges[np.linalg.norm(edges, axis=1) > 1e-12]
+    if len(edges) == 0:
+        edges = np.array([[1.0, 0.0]])
+    u = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    v = np.column_stack([-u[:, 1], u[:, 0]])
+    pu, pv = hull @ u.T, hull @ v.T  # (H, E)
+    ext_u, ext_v = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
+    k = int(np.argmin(ext_u * ext_v))
+    mid_u = 0.5 * (pu[:, k].min() + pu[:, k].max())
+    mid_v = 0.5 * (pv[:, k].min() + pv[:, k].max())
+    centre = mid_u * u[k] + mid_v * v[k]
+    return centre, np.stack([u[k], v[k]]), np.array([ext_u[k], ext_v[k]])
+
+
 def _spread(xy: np.ndarray, k: int) -> np.ndarray:
     """Indices of ``k`` points of ``xy`` (N, 2) in farthest-point order from the centroid."""
     chosen = [int(np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1)))]
@@ -134,7 +170,14 @@ def cloud_grasps(
     config: CloudGraspConfig | None = None,
 ) -> CandidateSet:
     """Straight-down grasp candidates of one object from its measured cloud (N, 3) [m, world]
-    (see the module docstring); empty when the cloud has fewer than ``min_section_points``."""
+    (see the module docstring); empty when the cloud has fewer than ``min_section_points``.
+
+    The grasp depth is half the object's height, known only when the object stands on the bin
+    floor: with a bin, an object whose measured points all stay more than ``max_floor_gap``
+    above its floor (lying on others, or round and seen from above down to its widest line
+    only) gets none. Bottles so grasped slipped in the pads: 41 picks in 53 attempts over 12
+    scenes of bottles alone, against 39 in 39 with no fallback.
+    """
     ccfg = config or CloudGraspConfig()
     pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -143,10 +186,15 @@ def cloud_grasps(
     if len(pts) > ccfg.max_points:
         pts = pts[np.random.default_rng(0).choice(len(pts), ccfg.max_points, replace=False)]
     floor_z = None if bin_geometry is None else float(bin_geometry.T_world_bin[2, 3])
+    if floor_z is not None and float(pts[:, 2].min()) - floor_z > ccfg.max_floor_gap:
+        return CandidateSet.empty()
     bottom = float(pts[:, 2].min()) if floor_z is None else floor_z
     com = pts.mean(axis=0)
     xy = pts[:, :2]
-    yaws = np.pi * np.arange(ccfg.n_yaws) / ccfg.n_yaws
+    _, sides, _ = min_area_rectangle(xy)
+    base = float(np.arctan2(sides[0, 1], sides[0, 0]))
+    turns = np.deg2rad([0.0, *ccfg.extra_yaws_deg])
+    yaws = np.concatenate([base + turns, base + 0.5 * np.pi + turns])
     dirs = np.column_stack([np.cos(yaws), np.sin(yaws)])  # (Y, 2)
     normals = np.column_stack([-dirs[:, 1], dirs[:, 0]])
     tip_ahead = cfg.gripper.tip_ahead

@@ -10,9 +10,9 @@ or across a wall's thickness with one finger inside the channel. The cloud shows
 first), along the two sides of the footprint's minimum-area rectangle and 15° either side of
 them (``extra_yaws_deg``). Diagonal lines are left out: across a lying bottle a line 60° off
 its axis meets the round surface obliquely, and six such grasps in a row (lines every 15°)
-let the bottle slip during the lift in a graph evaluation; a U-channel alone over 40 seeds was
-placed 39 times with lines every 15°, 38 with these six, 34 with the two sides only (36 with
-these six and the floor rule of :func:`cloud_grasps`). Each
+let the bottle slip during the lift in a graph evaluation; a U-channel alone over 40 seeds
+(with 40 px mask components) was placed 39 times with lines every 15°, 38 with these six, 34
+with the two sides only. Each
 line's section is the cloud within
 ``line_band`` of it; the grasp centres on that section, its width is the section's extent along
 the line, and the TCP goes down half the section's height above the bin floor (at most the

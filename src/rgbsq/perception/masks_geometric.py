@@ -45,12 +45,12 @@ class GeometricMaskConfig:
         smooth_sigma_px: Gaussian smoothing of the depth used for normals [px].
         median_px: median filter on the depth before everything (0 = off; 5 for noisy ToF).
         color_edge: CIELAB distance (8-bit scale) between neighbours that is a boundary; 0 = off.
-        min_area_px: components smaller than this are dropped [px]. 40, not 120: the top of
-            an upright U-channel's 6 mm wall, cut off by depth jumps on both sides, is a
-            strip of ~100 px at 0.6 m; dropped, the channel was fitted as the plate of its
-            inner floor and had no grasp (40 scenes of a U-channel alone, with the planner's
-            cloud fallback: 39 placed in 41 attempts with 40 px, 38 in 56 with 120). Pieces
-            under the fitter's 50 points are still reported as bad clouds, not fitted.
+        min_area_px: components smaller than this are dropped [px]. 120: with 40 px the top
+            of an upright U-channel's 6 mm wall (~100 px between depth jumps) became its own
+            instance and the channel was picked more often alone, but under ToF and mono
+            noise the many small pieces (a few depth pixels of a glass bottle, fragments of
+            a spindle) were fitted and grasped with 6–13 mm openings: in-process ToF, seeds
+            0–3, 42 picks in 56 attempts (41 in 42 at the previous session's code).
         grow_radius_px: boundary pixels at most this far from a component join it [px].
         grow_depth_tol: ... when their depth is within this of the nearest component pixel [m].
         fill_holes: inpaint invalid depth (ToF dropouts on shiny surfaces, edge holes) from its
@@ -68,7 +68,7 @@ class GeometricMaskConfig:
     smooth_sigma_px: float = 1.0
     median_px: int = 0
     color_edge: float = 40.0
-    min_area_px: int = 40
+    min_area_px: int = 120
     grow_radius_px: float = 8.0
     grow_depth_tol: float = 0.012
     fill_holes: bool = True

@@ -36,8 +36,9 @@ grasp_planner_node:
     finger_clearance_m: 0.004
     # objects left with no valid SQ grasp get straight-down grasps read off their measured
     # cloud (rgbsq.grasping.cloud_grasps), ranked after every SQ grasp: an upright U-channel
-    # is fitted as the plate of its inner floor, which no SQ grasp can hold
-    cloud_fallback: true
+    # is fitted as the plate of its inner floor, which no SQ grasp can hold. Off: under ToF
+    # noise it cost 12 failed picks for 2 more objects placed (see the README)
+    cloud_fallback: false
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

@@ -194,7 +194,7 @@ class GraspPlannerNode(Node):
         )
         self.declare_parameter(
             "cloud_fallback",
-            True,
+            False,
             d(
                 description=(
                     "objects with no valid SQ grasp get straight-down grasps read off their"

@@ -14,7 +14,7 @@ from rgbsq.grasping.cloud_grasps import CloudGraspConfig, cloud_grasps, top_down
 from rgbsq.grasping.types import BinGeometry
 from rgbsq.sq import Superquadric
 
-CFG = GraspPlannerConfig()
+CFG = GraspPlannerConfig(cloud_fallback=True)
 BIN = BinGeometry(np.eye(4), inner_size=(0.40, 0.30, 0.15))  # floor at z = 0
 
 
@@ -125,7 +125,7 @@ def test_planner_falls_back_to_cloud_grasps_only_where_the_sq_gives_none():
 def test_make_planner_passes_the_fallback_switch():
     from rgbsq.cell.oracle import make_planner
 
-    assert make_planner("sq").config.cloud_fallback
-    assert not make_planner("sq", cloud_fallback=False).config.cloud_fallback
+    assert not make_planner("sq").config.cloud_fallback
+    assert make_planner("sq", cloud_fallback=True).config.cloud_fallback
     # the baselines' own candidates come from the cloud: they never add the fallback
     assert not make_planner("obb").offers_cloud_fallback

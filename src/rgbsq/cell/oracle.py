@@ -28,7 +28,7 @@ def make_planner(
     standoff: float = 0.10,
     lift: float = 0.10,
     finger_clearance: float | None = None,
-    cloud_fallback: bool = True,
+    cloud_fallback: bool = False,
 ) -> GraspPlanner:
     """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m];
     ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening);

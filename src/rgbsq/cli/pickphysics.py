@@ -25,7 +25,7 @@ def _run(args) -> int:
         fit_method=args.fit_method,
         only=tuple(args.only),
         finger_clearance=args.finger_clearance,
-        cloud_fallback=not args.no_cloud_fallback,
+        cloud_fallback=args.cloud_fallback,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -61,8 +61,8 @@ def register(sub) -> None:
         help="the planner's finger clearance [m] (default its own, 4 mm; 0 = no widening)",
     )  # fmt: skip
     p.add_argument(
-        "--no-cloud-fallback", action="store_true",
-        help="no grasps read off the cloud for objects no SQ grasp serves",
+        "--cloud-fallback", action="store_true",
+        help="grasps read off the cloud for objects no SQ grasp serves (off by default)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

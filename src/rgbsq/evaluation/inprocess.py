@@ -71,7 +71,7 @@ class PickPhysicsOptions:
     fit_method: str = "full"
     only: tuple[str, ...] = ()
     finger_clearance: float | None = None
-    cloud_fallback: bool = True
+    cloud_fallback: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))

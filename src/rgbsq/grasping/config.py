@@ -154,7 +154,8 @@ class GraspPlannerConfig:
       cloud_fallback: objects left with no valid SQ grasp (every SQ candidate checked) get
         straight-down grasps read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`:
         a U-channel fitted as a plate at its inner floor), checked the same way and listed
-        after every SQ grasp.
+        after every SQ grasp. Off by default: under ToF noise (in-process, seeds 0–3) it
+        placed 43 objects in 55 attempts against 41 in 42 without it.
     """
 
     spin_step_deg: float = 15.0
@@ -192,7 +193,7 @@ class GraspPlannerConfig:
     exhaustive: bool = False
     cloud_check: bool = True
     finger_clearance: float = 0.004
-    cloud_fallback: bool = True
+    cloud_fallback: bool = False
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:

@@ -7,10 +7,10 @@ against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning sce
 object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
 no unchecked candidate can still tie with the best one (``exhaustive=True`` checks all). Each
 rejected candidate counts once, under the first test it fails (order of
-:data:`rgbsq.grasping.types.REJECTION_REASONS`). Objects that keep no SQ grasp once every SQ
-candidate was checked get straight-down grasps read off their measured cloud
-(:mod:`rgbsq.grasping.cloud_grasps`, ``cloud_fallback``), checked the same way (no quality
-gate) and ranked after the SQ grasps.
+:data:`rgbsq.grasping.types.REJECTION_REASONS`). With ``cloud_fallback`` (off by default),
+objects that keep no SQ grasp once every SQ candidate was checked get straight-down grasps
+read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`), checked the same way (no
+quality gate) and ranked after the SQ grasps.
 
 Baselines (:mod:`rgbsq.grasping.baselines`) reuse the same pipeline with their own candidates.
 """

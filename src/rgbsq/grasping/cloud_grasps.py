@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from rgbsq.errors import ConfigError
-from rgbsq.grasping.config import GraspPlannerConfig
+from rgbsq.grasping.config import GraspPlannerConfig, _check_range
 from rgbsq.grasping.sampling import CandidateSet
 from rgbsq.grasping.types import BinGeometry
 
@@ -66,9 +66,7 @@ class CloudGraspConfig:
         if not all(isinstance(a, int | float) and -90.0 < a < 90.0 for a in yaws):
             raise ConfigError(f"CloudGraspConfig.extra_yaws_deg must lie in (-90, 90), got {yaws}")
         for name in ("line_band", "end_zone", "max_floor_gap"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not 0.0 < value <= 0.05:
-                raise ConfigError(f"CloudGraspConfig.{name} must be in (0, 0.05] m, got {value!r}")
+            _check_range(self, name, 1e-4, 0.05)
         for name, lo, hi in (
             ("n_centres", 1, 200),
             ("min_section_points", 1, 10000),

@@ -15,6 +15,7 @@ Physics is headless (PyBullet DIRECT) and runs on its own thread; see rgbsq.brid
 from __future__ import annotations
 
 import threading
+import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -277,9 +278,11 @@ class PyBulletBridge(Node):
                 )
                 goal_handle.publish_feedback(fb)
 
+            started = time.monotonic()
             code, message = self.session.execute_trajectory(
                 goal, is_cancelled=lambda: goal_handle.is_cancel_requested, on_feedback=feedback
             )
+            self._report_speed(goal.duration, time.monotonic() - started)
             if code == CANCELED:
                 goal_handle.canceled()
                 result.error_code, result.error_string = 0, message
@@ -292,6 +295,17 @@ class PyBulletBridge(Node):
             return result
         finally:
             self._motion_lock.release()
+
+    def _report_speed(self, robot_s: float, wall_s: float) -> None:
+        """Log how fast a trajectory ran against the robot time it asked for [s]; warn when it
+        ran more than 1 s slower than real time (a shared CPU or a contact-heavy step: a client
+        that waits the trajectory's duration plus a margin may give up on it)."""
+        factor = robot_s / wall_s if wall_s > 0 else float("inf")
+        text = f"trajectory of {robot_s:.2f} s ran in {wall_s:.2f} s ({factor:.2f}x real time)"
+        if wall_s > robot_s + 1.0:
+            self.get_logger().warn(f"{text}: the physics ran slower than real time")
+        else:
+            self.get_logger().debug(text)
 
     # -- gripper action ------------------------------------------------------------------------
     def _accept_gripper(self, goal_request) -> GoalResponse:

@@ -298,12 +298,14 @@ class PyBulletBridge(Node):
 
     def _report_speed(self, robot_s: float, wall_s: float) -> None:
         """Log how fast a trajectory ran against the robot time it asked for [s]; warn when it
-        ran more than 1 s slower than real time (a shared CPU or a contact-heavy step: a client
-        that waits the trajectory's duration plus a margin may give up on it)."""
+        ran more than 1 s behind the ``real_time_factor`` (real time when 0 = as fast as
+        possible): a shared CPU or a contact-heavy step, and a client that waits the
+        trajectory's duration plus a margin may give up on it."""
         factor = robot_s / wall_s if wall_s > 0 else float("inf")
         text = f"trajectory of {robot_s:.2f} s ran in {wall_s:.2f} s ({factor:.2f}x real time)"
-        if wall_s > robot_s + 1.0:
-            self.get_logger().warn(f"{text}: the physics ran slower than real time")
+        wanted = self.session.config.real_time_factor or 1.0
+        if wall_s > robot_s / wanted + 1.0:
+            self.get_logger().warn(f"{text}: the physics ran slower than {wanted:g}x real time")
         else:
             self.get_logger().debug(text)
 

@@ -85,6 +85,27 @@ def test_cloud_grasps_of_an_upright_u_channel_hold_a_wall():
     np.testing.assert_allclose(cands.width[ok][along_y], 0.030, atol=0.003)
 
 
+def test_cloud_grasps_close_along_the_footprint_sides_or_15_degrees_off_them():
+    yaw = np.deg2rad(30.0)
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    cands = cloud_grasps(_upright_u_cloud() @ Rz.T, 1, CFG, BIN)
+    assert len(cands) > 0
+    x = cands.T_world_tcp[:, :3, 0]
+    closing_deg = np.degrees(np.arctan2(x[:, 1], x[:, 0]))
+    off_side = (closing_deg - 30.0 + 45.0) % 90.0 - 45.0  # signed angle to the nearest side
+    np.testing.assert_allclose(np.abs(off_side)[np.abs(off_side) > 1.0], 15.0, atol=1e-6)
+    assert (np.abs(off_side) < 1e-6).any()
+
+
+def test_cloud_grasps_only_for_objects_reaching_down_to_the_floor():
+    # the same cloud 25 mm higher (lying on something): its height above the floor, and so
+    # the grasp depth, is unknown
+    raised = _upright_u_cloud() + np.array([0.0, 0.0, 0.025])
+    assert len(cloud_grasps(raised, 1, CFG, BIN)) == 0
+    assert len(cloud_grasps(raised, 1, CFG, BIN, CloudGraspConfig(max_floor_gap=0.04))) > 0
+    assert len(cloud_grasps(raised, 1, CFG, None)) > 0  # no bin: no floor to test against
+
+
 def test_cloud_grasps_need_a_cloud():
     assert len(cloud_grasps(np.zeros((3, 3)), 1, CFG, BIN)) == 0
     with pytest.raises(ConfigError, match="extra_yaws_deg"):

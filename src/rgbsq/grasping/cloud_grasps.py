@@ -9,20 +9,18 @@ or across a wall's thickness with one finger inside the channel. The cloud shows
 ``n_centres`` points spread over the cloud's footprint (farthest-point order, the centroid
 first), along the two sides of the footprint's minimum-area rectangle and 15° either side of
 them (``extra_yaws_deg``). Diagonal lines are left out: across a lying bottle a line 60° off
-its axis meets the round surface obliquely, and six such grasps in a row (lines every 15°)
-let the bottle slip during the lift in a graph evaluation; a U-channel alone over 40 seeds
-(with 40 px mask components) was placed 39 times with lines every 15°, 38 with these six, 34
-with the two sides only. Each
-line's section is the cloud within
-``line_band`` of it; the grasp centres on that section, its width is the section's extent along
-the line, and the TCP goes down half the section's height above the bin floor (at most the
-finger length), as the OBB baseline does (:func:`top_down_stack`). Both ends of the section
-must stand ``min_pad_overlap`` above the fingertips, so that each pad closes on measured
-material: a line drawn diagonally over the channel ends on its low floor plate, and closing
-there (the pads meeting the walls' corners at an angle) held nothing or let the channel slip in
-the simulator. The planner then runs every such grasp through the cloud check, the planning
-scene and reachability like any other; no SQ quality applies to them (quality NaN). They are
-listed after every SQ grasp.
+its axis meets the round surface obliquely, and six such grasps in a row (lines every 15°) let
+the bottle slip during the lift in a graph evaluation; a U-channel alone over 40 seeds (with 40
+px mask components) was placed 39 times with lines every 15°, 38 with these six, 34 with the
+two sides only. Each line's section is the cloud within ``line_band`` of it; the grasp centres
+on that section, its width is the section's extent along the line, and the TCP goes down half
+the section's height above the bin floor (at most the finger length), as the OBB baseline does
+(:func:`top_down_stack`). Both ends of the section must stand ``min_pad_overlap`` above the
+fingertips, so that each pad closes on measured material: a line drawn diagonally over the
+channel ends on its low floor plate, and closing there (the pads meeting the walls' corners at
+an angle) held nothing or let the channel slip in the simulator. The planner then runs every
+such grasp through the cloud check, the planning scene and reachability like any other; no SQ
+quality applies to them (quality NaN). They are listed after every SQ grasp.
 """
 
 from __future__ import annotations

@@ -47,9 +47,9 @@ class GeometricMaskConfig:
         color_edge: CIELAB distance (8-bit scale) between neighbours that is a boundary; 0 = off.
         min_area_px: components smaller than this are dropped [px]. 120: with 40 px the top
             of an upright U-channel's 6 mm wall (~100 px between depth jumps) became its own
-            instance and the channel was picked more often alone, but under ToF and mono
-            noise the many small pieces (a few depth pixels of a glass bottle, fragments of
-            a spindle) were fitted and grasped with 6–13 mm openings: in-process ToF, seeds
+            instance and the channel was picked more often alone, but under ToF noise the
+            many small pieces (a few depth pixels of a glass bottle, fragments of a spindle)
+            were fitted and grasped with 6–13 mm openings: in-process ToF, seeds
             0–3, 42 picks in 56 attempts (41 in 42 at the previous session's code).
         grow_radius_px: boundary pixels at most this far from a component join it [px].
         grow_depth_tol: ... when their depth is within this of the nearest component pixel [m].

@@ -4,7 +4,7 @@ A parallel gripper cannot take an object pressed against a wall when the only li
 run through the wall: a finger needs ~19 mm beside the object (the 2F-85's finger plus padding).
 Real cells then nudge the object. :func:`push_candidates` plans that nudge from the SQ scene:
 the closed fingers come down (leaning away from the wall if the palm needs it) onto the
-object's top, on its wall side, press a few
+object's top, on its wall side, press a couple of
 millimetres into it and drag it horizontally away from the wall(s) it touches (a lying cylinder
 rolls, a box slides on the friction of the pads), then retreat straight up. Every pose is
 checked in the same planning scene as a grasp (the closed gripper may touch only the target with
@@ -38,6 +38,14 @@ class PushConfig:
         push targets.
     distance: length of the drag away from the wall(s).
     press_depth: how far the fingertips go below the object's top surface at the contact.
+        The arm is position controlled, so a rigid object cannot give way: in the PyBullet
+        cell it is driven into the bin floor by the whole depth (measured: 6.0, 3.0, 1.5 mm
+        for presses of 6, 3, 1.5 mm), and a real arm would meet its force limit. At 6 mm a
+        standing box_small toppled backwards against the drag (about 10 mm, once 33 mm, in
+        the cell controller's node test); at 2 mm it slid 33 mm of a 35 mm push. Over 6 seeded
+        12-object scenes (the first 3 wall / neighbour pushes each, true SQs) 2 mm moved the
+        target a median 0.47 of the drag (6 mm: 0.29) and toppled 5 of 18 (6 mm: 6 of 17);
+        4 of 18 ended slightly behind where they started (at most 6.6 mm; 6 mm: 1 of 17).
     contact_fractions: contact points tried, from the object's centre towards the wall, as
         fractions of its horizontal extent on that side (the first collision-free one is kept).
     tilts_deg: approach tilts tried, the gripper body leaning away from the wall / neighbour
@@ -53,7 +61,7 @@ class PushConfig:
 
     wall_gap: float = 0.022
     distance: float = 0.07
-    press_depth: float = 0.006
+    press_depth: float = 0.002
     contact_fractions: tuple[float, ...] = (0.5, 0.3, 0.0)
     tilts_deg: tuple[float, ...] = (0.0, 20.0, 35.0)
     path_samples: int = 5

@@ -184,8 +184,8 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
         along = float(moved @ np.array(push["direction"][:2]))
         # a push the wrong way would move its target about its whole distance backwards; a
         # box the fingers tip over under the press moves its centre back a little (seen with
-        # a 6 mm press: about 10 mm of a 35 mm push, once 33 mm; with the 2 mm press, 8 runs
-        # moved every target forwards, the least 4 mm of 35)
+        # a 6 mm press: about 10 mm of a 35 mm push, once 33 mm; with the 2 mm press the same
+        # box slides forwards; `rgbsq eval push --json` measures pushes over seeded scenes)
         assert along > -0.3 * push["distance"], (push, moved)
         moves.append(along)
     # how far a push moves an object is physics (tested in test_grasping_push.py); here the

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from rgbsq.errors import ConfigError
 from rgbsq.grasping import BinGeometry, SceneObject
 from rgbsq.grasping.push import PushConfig, fresh_pushes_first, push_candidates, wall_gaps
 from rgbsq.sq import Superquadric
@@ -107,7 +108,6 @@ def test_a_push_that_was_already_done_goes_after_the_other_objects_pushes():
 
 
 def test_push_config_rejects_out_of_range_values():
-    from rgbsq.errors import ConfigError
 
     with pytest.raises(ConfigError, match="distance"):
         PushConfig(distance=0.0)
@@ -157,3 +157,37 @@ def test_push_moves_a_can_off_the_wall_in_the_cell_by_contact_only():
         assert constraints == 1  # only the finger coupling: nothing glued the can to the gripper
     gap_after = wall_gaps(sq_after.sample_surface(500), bin_geometry)["bin/wall_y+"]
     assert gap_after > gap_before + 0.02, (gap_before, gap_after)
+
+
+def test_push_eval_summary_counts_backward_and_turned_pushes():
+    from rgbsq.evaluation.push_eval import summarise
+
+    rows = [
+        {"along_m": 0.035, "distance_m": 0.035, "turn_deg": 2.0, "sink_m": -0.002},
+        {"along_m": -0.007, "distance_m": 0.07, "turn_deg": 90.0, "sink_m": -0.004},
+        {"along_m": 0.014, "distance_m": 0.07, "turn_deg": 10.0, "sink_m": -0.002},
+    ]
+    s = summarise(rows)
+    assert s["n"] == 3
+    assert s["median_progress"] == pytest.approx(0.2)
+    assert s["fraction_backwards"] == pytest.approx(1 / 3)
+    assert s["worst_backwards_m"] == pytest.approx(-0.007)
+    assert s["fraction_turned_over"] == pytest.approx(1 / 3)
+    assert s["median_sink_m"] == pytest.approx(-0.002)
+    assert summarise([]) == {"n": 0}
+
+
+@pytest.mark.slow
+def test_eval_push_measures_a_push_that_moves_its_target_forwards():
+    pytest.importorskip("pybullet")
+    from rgbsq.evaluation.push_eval import PushEvalOptions, run_push_eval
+
+    with pytest.raises(ConfigError, match="scenes"):
+        PushEvalOptions(scenes=0)
+    out = run_push_eval(PushEvalOptions(scenes=1, pushes_per_scene=1))
+    assert out["options"]["press_depth"] == PushConfig().press_depth
+    (row,) = out["pushes"]
+    # seed 0's most cramped object, pushed off its neighbours on the true SQs
+    assert row["along_m"] > 0.5 * row["distance_m"], row
+    assert row["sink_m"] < 0.0  # the fingertips rested on it
+    assert out["summary"]["n"] == 1

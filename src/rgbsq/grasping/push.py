@@ -39,13 +39,14 @@ class PushConfig:
     distance: length of the drag away from the wall(s).
     press_depth: how far the fingertips go below the object's top surface at the contact.
         The arm is position controlled, so a rigid object cannot give way: in the PyBullet
-        cell it is driven into the bin floor by the whole depth (measured: 6.0, 3.0, 1.5 mm
-        for presses of 6, 3, 1.5 mm), and a real arm would meet its force limit. At 6 mm a
-        standing box_small toppled backwards against the drag (about 10 mm, once 33 mm, in
-        the cell controller's node test); at 2 mm it slid 33 mm of a 35 mm push. Over 6 seeded
-        12-object scenes (the first 3 wall / neighbour pushes each, true SQs) 2 mm moved the
-        target a median 0.47 of the drag (6 mm: 0.29) and toppled 5 of 18 (6 mm: 6 of 17);
-        4 of 18 ended slightly behind where they started (at most 6.6 mm; 6 mm: 1 of 17).
+        cell it is driven down into the bin floor (``rgbsq eval push --json``, 6 seeded
+        12-object scenes, 3 wall / neighbour pushes each on the true SQs: median sinking under
+        the press 2.9 mm at 2 mm, 6.7 mm at 6 mm), and a real arm would meet its force limit.
+        At 6 mm a standing box_small in the cell controller's node test toppled backwards
+        against the drag (about 10 mm, once 33 mm, of a 35 mm push); at 2 mm it slid forwards.
+        The same eval, 2 mm against 6 mm: median progress 0.47 against 0.29 of the drag,
+        moved backwards 4 of 18 (worst 10.1 mm) against 1 of 17 (9.2 mm), turned over 5 of 18
+        against 3 of 17.
     contact_fractions: contact points tried, from the object's centre towards the wall, as
         fractions of its horizontal extent on that side (the first collision-free one is kept).
     tilts_deg: approach tilts tried, the gripper body leaning away from the wall / neighbour

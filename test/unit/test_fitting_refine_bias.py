@@ -132,6 +132,24 @@ def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
     x0[2, 5:8] = 0.2
     R0 = np.repeat(np.eye(3)[None], 3, axis=0)
     c0 = prob.robust_cost(prob.residuals_batch(x0, R0, x0))
-    x, c = prob.solve_batch(x0.copy(), R0, x0, 10)
+    x, c, _ = prob.solve_batch(x0.copy(), R0, x0, 10)
     assert np.all(c < 0.2 * c0)
     assert np.allclose(c, prob.robust_cost(prob.residuals_batch(x, R0, x0)))
+
+
+def test_batched_levenberg_marquardt_stops_converged_starts_early() -> None:
+    rng = np.random.default_rng(1)
+    gt = Superquadric((0.3, 0.2, 0.15), (0.5, 0.8), np.eye(3), (0.0, 0.0, 1.0))
+    pts = gt.sample_surface(400, rng=rng)
+    prob = _Problem(pts, None, False, 0.0)
+    prob.scale_bounds = (0.01, 2.0)
+    x0 = np.tile(np.r_[np.log([0.25, 0.25, 0.25]), 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (3, 1))
+    x0[1, 8:] += 0.03
+    x0[2, 5:8] = 0.2
+    R0 = np.repeat(np.eye(3)[None], 3, axis=0)
+    _, c_all, n_all = prob.solve_batch(x0.copy(), R0, x0, 20)
+    x, c_early, n_early = prob.solve_batch(x0.copy(), R0, x0, 20, rtol=1e-3)
+    assert n_all == 20 * 3 * 13  # every start, every iteration: 11 differences, base, trial
+    assert n_early < 0.8 * n_all
+    assert np.all(c_early <= 1.05 * c_all)
+    assert np.allclose(c_early, prob.robust_cost(prob.residuals_batch(x, R0, x0)))

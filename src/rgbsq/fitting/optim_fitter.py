@@ -287,44 +287,64 @@ class _Problem:
         return F_SCALE**2 * np.sum(np.sqrt(1.0 + z) - 1.0, axis=-1)
 
     def solve_batch(
-        self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray, n_iter: int
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self,
+        x: np.ndarray,
+        R0: np.ndarray,
+        x_prior: np.ndarray,
+        n_iter: int,
+        rtol: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray, int]:
         """Levenberg–Marquardt (IRLS for soft_l1) on H starts at once, fully vectorised.
 
-        x, x_prior (H, 11); R0 (H, 3, 3). Returns the improved x (H, 11) and their costs (H,).
+        x, x_prior (H, 11); R0 (H, 3, 3). Returns the improved x (H, 11), their costs (H,) and
+        the number of residual vectors evaluated.
         Each iteration is one batched residual call for the H × 11 forward differences and one
         for the H trial steps, so many starts cost about as much as one scipy solve.
+
+        rtol > 0: a start whose accepted step lowers its cost by less than ``rtol`` (relative)
+        is converged and leaves the batch (later iterations cost only the starts still moving).
         """
         lo, hi = self.bounds()
         x = np.clip(x, lo + 1e-9, hi - 1e-9)
         H, P = x.shape
         cost = np.full(H, np.inf)
         lam = np.full(H, 1e-2)
-        R_rep, p_rep = np.repeat(R0, P + 1, axis=0), np.repeat(x_prior, P + 1, axis=0)
-        base = np.repeat(np.arange(H) * (P + 1), P + 1)
+        active = np.arange(H)
+        n_evals = 0
         eye = np.vstack([np.zeros((1, P)), np.eye(P)])  # row 0: the point itself
         for it in range(n_iter):
-            h = 1e-6 * np.maximum(1.0, np.abs(x))
-            step = np.where(x + h > hi, -h, h)
-            xs = (x[:, None, :] + step[:, None, :] * eye).reshape(-1, P)
-            rj = self.residuals_batch(xs, R_rep, p_rep, base=base).reshape(H, P + 1, -1)
+            if not len(active):
+                break
+            A_ = len(active)
+            xa = x[active]
+            R_rep = np.repeat(R0[active], P + 1, axis=0)
+            p_rep = np.repeat(x_prior[active], P + 1, axis=0)
+            base = np.repeat(np.arange(A_) * (P + 1), P + 1)
+            h = 1e-6 * np.maximum(1.0, np.abs(xa))
+            step = np.where(xa + h > hi, -h, h)
+            xs = (xa[:, None, :] + step[:, None, :] * eye).reshape(-1, P)
+            rj = self.residuals_batch(xs, R_rep, p_rep, base=base).reshape(A_, P + 1, -1)
+            n_evals += A_ * (P + 2)
             r = rj[:, 0]
             if it == 0:
                 cost = self.robust_cost(r)
-            J = (rj[:, 1:] - r[:, None, :]) / step[:, :, None]  # (H, P, M) = Jᵀ
+            J = (rj[:, 1:] - r[:, None, :]) / step[:, :, None]  # (A, P, M) = Jᵀ
             w = 1.0 / np.sqrt(1.0 + (r / F_SCALE) ** 2)  # IRLS weights of soft_l1
             A = np.einsum("hpm,hm,hqm->hpq", J, w, J)
             g = np.einsum("hpm,hm->hp", J, w * r)
-            damp = lam[:, None] * np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-9)
+            damp = lam[active, None] * np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-9)
             A = A + damp[:, :, None] * np.eye(P)
             delta = -np.linalg.solve(A, g[:, :, None])[:, :, 0]
-            x_new = np.clip(x + delta, lo + 1e-9, hi - 1e-9)
-            r_new = self.residuals_batch(x_new, R0, x_prior)
-            c_new = self.robust_cost(r_new)
-            ok = c_new < cost
-            x[ok], cost[ok] = x_new[ok], c_new[ok]
-            lam = np.where(ok, lam * 0.3, lam * 10.0)
-        return x, cost
+            x_new = np.clip(xa + delta, lo + 1e-9, hi - 1e-9)
+            c_new = self.robust_cost(self.residuals_batch(x_new, R0[active], x_prior[active]))
+            c_old = cost[active]
+            ok = c_new < c_old
+            x[active[ok]], cost[active[ok]] = x_new[ok], c_new[ok]
+            lam[active] = np.where(ok, lam[active] * 0.3, lam[active] * 10.0)
+            if rtol > 0:
+                done = ok & (c_old - c_new <= rtol * c_old)
+                active = active[~done]
+        return x, cost, n_evals
 
     def solve(self, x0: np.ndarray, R0: np.ndarray, x_prior: np.ndarray, max_nfev: int):
         lo, hi = self.bounds()
@@ -509,6 +529,7 @@ def _fit(
     inits: Sequence[Superquadric] | None = None,
     screen_iterations: int = 4,
     polish_iterations: int = 0,
+    polish_rtol: float = 0.0,
     grid: tuple[int, int] = (17, 28),
     screen_grid: tuple[int, int] = (11, 16),
 ) -> FitResult:
@@ -551,6 +572,7 @@ def _fit(
             max_nfev,
             polish_iterations,
             screen_grid,
+            polish_rtol,
         )
     if init is not None:
         starts = [(init.scales / s, init.shapes, init.rotation, (init.translation - centre) / s)]
@@ -601,6 +623,7 @@ def _fit_hypotheses(
     max_nfev: int,
     polish_iterations: int,
     screen_grid: tuple[int, int],
+    polish_rtol: float = 0.0,
 ) -> FitResult:
     """Screen SQ hypotheses (parent frame) together on a subsample, polish the best on ``full``.
 
@@ -626,14 +649,16 @@ def _fit_hypotheses(
         screen = _Problem(sub, full.view, full.partial, full.prior_w, full.coverage_w)
         screen.scale_bounds, screen.occ = full.scale_bounds, full.occ
         screen.grid = _Grid(*screen_grid)
-        xs, cost = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
-        nfev += screen_iterations * (len(inits) * 12)
+        xs, cost, n_evals = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
+        nfev += n_evals
         order = np.argsort(cost)[: max(n_polish, 1)]
     else:
         xs, order = x0, np.arange(min(len(inits), max(n_polish, 1)))
     if polish_iterations:  # batched LM on the survivors, all points, full grid
-        xp, cp = full.solve_batch(xs[order].copy(), R0[order], x0[order], polish_iterations)
-        nfev += polish_iterations * len(order) * 12
+        xp, cp, n_evals = full.solve_batch(
+            xs[order].copy(), R0[order], x0[order], polish_iterations, rtol=polish_rtol
+        )
+        nfev += n_evals
         k = int(np.argmin(cp))
         res_x, R = xp[k], R0[order[k]]
     else:

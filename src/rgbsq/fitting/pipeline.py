@@ -81,6 +81,7 @@ class FitterConfig:
     screen_iterations: int = 5
     n_polish: int = 3
     polish_iterations: int = 10  # > 0: batched LM polish of the survivors; 0: scipy each
+    polish_rtol: float = 3e-4  # a survivor leaves the polish once a step gains < this (relative)
     refine_grid: tuple[int, int] = (13, 22)  # (η, ω) counts of the coverage samples
     screen_grid: tuple[int, int] = (9, 12)
     pca_all_depths: bool = False
@@ -277,6 +278,7 @@ class SceneFitter:
             screen_iterations=cfg.screen_iterations,
             n_polish=cfg.n_polish,
             polish_iterations=cfg.polish_iterations,
+            polish_rtol=cfg.polish_rtol,
             grid=cfg.refine_grid,
             screen_grid=cfg.screen_grid,
             occluders=occluders,

@@ -101,7 +101,8 @@ class PickAttempt:
     contact when it failed ((link, body) pairs), robot seconds of motion; fit: the grasped
     SQ's errors against the object's true SQ (pipeline rounds only); timings_s: wall seconds of
     the round's perception, fitting and planning. instance is the true object's id (0 when the
-    planned instance covers no true object)."""
+    planned instance covers no true object); source: the grasp's origin ("sq", "cloud", ...,
+    as :class:`rgbsq.grasping.types.GraspCandidate`)."""
 
     instance: int
     name: str
@@ -115,6 +116,7 @@ class PickAttempt:
     motion_s: float = 0.0
     fit: dict[str, float] | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    source: str = "sq"
 
 
 @dataclass(frozen=True)
@@ -383,6 +385,7 @@ def run_scene(
             plan.motion_s,
             score_fit(round_plan, int(chosen.instance_id), gt),
             round_plan.timings_s,
+            chosen.source,
         )
         picks.append(attempt)
         if log is not None:
@@ -393,7 +396,8 @@ def run_scene(
                 else ""
             )
             log(
-                f"  seed {seed} pick {len(picks)}: {attempt.name} w={attempt.width * 1e3:.0f}mm "
+                f"  seed {seed} pick {len(picks)}: {attempt.name} ({attempt.source}) "
+                f"w={attempt.width * 1e3:.0f}mm "
                 f"{outcome} {step} {reason} {contacts}{fit_text}"
             )
         failures = 0 if outcome == "success" else failures + 1

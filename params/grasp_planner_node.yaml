@@ -35,10 +35,12 @@ grasp_planner_node:
     # (a fit narrower than the object put a finger on a U-channel's wall); 0 = no widening
     finger_clearance_m: 0.004
     # objects left with no valid SQ grasp get straight-down grasps read off their measured
-    # cloud (rgbsq.grasping.cloud_grasps), ranked after every SQ grasp: an upright U-channel
-    # is fitted as the plate of its inner floor, which no SQ grasp can hold. Off: under ToF
-    # noise it cost 12 failed picks for 2 more objects placed (see the README)
-    cloud_fallback: false
+    # cloud (rgbsq.grasping.cloud_grasps), ranked after every SQ grasp, where their SQ stands
+    # at most cloud_fallback_max_top_m above the bin floor: an upright U-channel is fitted as
+    # the plate of its inner floor, which no SQ grasp can hold. Taller SQs with no grasp are
+    # round or blocked objects, where cloud grasps failed under ToF noise (see the README)
+    cloud_fallback: true
+    cloud_fallback_max_top_m: 0.02
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

@@ -194,12 +194,25 @@ class GraspPlannerNode(Node):
         )
         self.declare_parameter(
             "cloud_fallback",
-            False,
+            True,
             d(
                 description=(
-                    "objects with no valid SQ grasp get straight-down grasps read off their"
-                    " measured cloud, ranked after every SQ grasp (a U-channel fitted as a plate)"
+                    "objects with no valid SQ grasp whose SQ is a plate on the floor get"
+                    " straight-down grasps read off their measured cloud, ranked after every SQ"
+                    " grasp (an upright U-channel fitted as the plate of its inner floor)"
                 ),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "cloud_fallback_max_top_m",
+            0.02,
+            d(
+                description=(
+                    "the cloud fallback serves only objects whose SQ top stands at most this"
+                    " high above the bin floor [m]"
+                ),
+                floating_point_range=_range(0.0, 1.0),
                 read_only=True,
             ),
         )
@@ -255,6 +268,7 @@ class GraspPlannerNode(Node):
             voxel_size=p("voxel_size_m").value,
             finger_clearance=p("finger_clearance_m").value,
             cloud_fallback=p("cloud_fallback").value,
+            cloud_fallback_max_top=p("cloud_fallback_max_top_m").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value

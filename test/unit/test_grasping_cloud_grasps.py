@@ -10,7 +10,12 @@ import pytest
 from rgbsq.errors import ConfigError
 from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, SceneObject
 from rgbsq.grasping.cloud_check import check_grasps
-from rgbsq.grasping.cloud_grasps import CloudGraspConfig, cloud_grasps, top_down_stack
+from rgbsq.grasping.cloud_grasps import (
+    CloudGraspConfig,
+    cloud_grasps,
+    top_down_stack,
+    wants_cloud_grasps,
+)
 from rgbsq.grasping.types import BinGeometry
 from rgbsq.sq import Superquadric
 
@@ -143,10 +148,40 @@ def test_planner_falls_back_to_cloud_grasps_only_where_the_sq_gives_none():
     assert "cloud_grasps" not in lazy.timings_ms
 
 
+def test_only_a_fit_that_is_a_plate_on_the_floor_wants_cloud_grasps():
+    cloud = _upright_u_cloud()
+    top = 0.02
+    assert wants_cloud_grasps(_plate_fit(), cloud, BIN, top)  # its top 6 mm above the floor
+    # the same U-channel fitted as a 36 mm block (the walls seen): a tall SQ that keeps no
+    # grasp is blocked or round, the cloud cannot do better
+    block = _plate_fit().replace(
+        scales=np.array([0.030, 0.015, 0.018]), translation=np.array([0.0, 0.0, 0.018])
+    )
+    assert not wants_cloud_grasps(block, cloud, BIN, top)
+    assert wants_cloud_grasps(block, cloud, BIN, 0.04)
+    # the plate lying 30 mm up (on another object): its top is that high above the floor
+    raised = _plate_fit().replace(translation=np.array([0.0, 0.0, 0.033]))
+    assert not wants_cloud_grasps(raised, cloud + np.array([0.0, 0.0, 0.03]), BIN, top)
+    # no bin: heights count from the cloud's lowest point
+    assert wants_cloud_grasps(raised, cloud + np.array([0.0, 0.0, 0.03]), None, top)
+    assert not wants_cloud_grasps(_plate_fit(), np.full((5, 3), np.nan), BIN, top)
+
+
+def test_planner_gives_cloud_grasps_only_to_plates_on_the_floor():
+    u = SceneObject(1, _plate_fit(), _upright_u_cloud())
+    cfg = replace(CFG, exhaustive=True)
+    assert {c.source for c in GraspPlanner(cfg).plan([u], None, BIN).ranked} == {"cloud"}
+    # a gate lower than the plate's top leaves it with nothing
+    low_gate = GraspPlanner(replace(cfg, cloud_fallback_max_top=0.004)).plan([u], None, BIN)
+    assert low_gate.best is None and "cloud_grasps" not in low_gate.timings_ms
+    with pytest.raises(ConfigError, match="cloud_fallback_max_top"):
+        GraspPlannerConfig(cloud_fallback_max_top=-0.01)
+
+
 def test_make_planner_passes_the_fallback_switch():
     from rgbsq.cell.oracle import make_planner
 
-    assert not make_planner("sq").config.cloud_fallback
-    assert make_planner("sq", cloud_fallback=True).config.cloud_fallback
+    assert make_planner("sq").config.cloud_fallback  # on by default, gated to plates
+    assert not make_planner("sq", cloud_fallback=False).config.cloud_fallback
     # the baselines' own candidates come from the cloud: they never add the fallback
     assert not make_planner("obb").offers_cloud_fallback

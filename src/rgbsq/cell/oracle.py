@@ -28,12 +28,12 @@ def make_planner(
     standoff: float = 0.10,
     lift: float = 0.10,
     finger_clearance: float | None = None,
-    cloud_fallback: bool = False,
+    cloud_fallback: bool = True,
 ) -> GraspPlanner:
     """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m];
     ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening);
     ``cloud_fallback``: the SQ planner's grasps read off the cloud of objects no SQ grasp
-    serves (:mod:`rgbsq.grasping.cloud_grasps`)."""
+    serves and that the fit makes a plate on the floor (:mod:`rgbsq.grasping.cloud_grasps`)."""
     from rgbsq.grasping import GraspPlannerConfig
     from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 

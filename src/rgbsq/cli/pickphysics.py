@@ -3,6 +3,7 @@ true SQs (oracle) or on the SQs of the in-process pipeline."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -61,8 +62,9 @@ def register(sub) -> None:
         help="the planner's finger clearance [m] (default its own, 4 mm; 0 = no widening)",
     )  # fmt: skip
     p.add_argument(
-        "--cloud-fallback", action="store_true",
-        help="grasps read off the cloud for objects no SQ grasp serves (off by default)",
+        "--cloud-fallback", action=argparse.BooleanOptionalAction, default=True,
+        help="grasps read off the cloud for objects no SQ grasp serves whose fit is a plate on"
+        " the floor (on by default)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

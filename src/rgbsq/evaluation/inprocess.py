@@ -53,7 +53,7 @@ class PickPhysicsOptions:
     (``u_channel`` or ``builtin/u_channel``; empty = all), e.g. one object alone per scene
     over many seeds to find what a planner cannot pick; finger_clearance: the planner's
     ``finger_clearance`` [m] (None = its default, 0 = no widening of the openings);
-    cloud_fallback: the SQ planner's fallback grasps read off the measured cloud."""
+    cloud_fallback: the SQ planner's fallback grasps read off the measured cloud (on)."""
 
     scenes: int = 8
     seed: int = 0
@@ -71,7 +71,7 @@ class PickPhysicsOptions:
     fit_method: str = "full"
     only: tuple[str, ...] = ()
     finger_clearance: float | None = None
-    cloud_fallback: bool = False
+    cloud_fallback: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))

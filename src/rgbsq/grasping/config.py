@@ -151,11 +151,16 @@ class GraspPlannerConfig:
         (up to the stroke) where that is needed for them to come down this far beside the
         target's measured points (a fit narrower than the object, or off its centre); 0 = no
         widening (:func:`rgbsq.grasping.cloud_check.cloud_opening`).
-      cloud_fallback: objects left with no valid SQ grasp (every SQ candidate checked) get
-        straight-down grasps read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`:
-        a U-channel fitted as a plate at its inner floor), checked the same way and listed
-        after every SQ grasp. Off by default: under ToF noise (in-process, seeds 0–3) it
-        placed 43 objects in 55 attempts against 41 in 42 without it.
+      cloud_fallback: objects left with no valid SQ grasp (every SQ candidate checked) whose
+        SQ stands no higher than cloud_fallback_max_top above the bin floor get straight-down
+        grasps read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`: an upright
+        U-channel fitted as the plate of its inner floor), checked the same way and listed
+        after every SQ grasp.
+      cloud_fallback_max_top: [m] the fallback's gate (:func:`rgbsq.grasping.cloud_grasps.
+        wants_cloud_grasps`): an SQ this low gives no SQ grasp room for its pads, so the
+        cloud says more than the SQ; a taller SQ that keeps no grasp is fitted well enough to
+        say the object is blocked or round, where cloud grasps failed (under ToF noise, in
+        process, seeds 0-3: 6 of 11 such picks failed, 5 of them on one spindle).
     """
 
     spin_step_deg: float = 15.0
@@ -193,7 +198,8 @@ class GraspPlannerConfig:
     exhaustive: bool = False
     cloud_check: bool = True
     finger_clearance: float = 0.004
-    cloud_fallback: bool = False
+    cloud_fallback: bool = True
+    cloud_fallback_max_top: float = 0.02
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:
@@ -229,6 +235,7 @@ class GraspPlannerConfig:
             "top_down_tol": (0.0, 2.0),
             "com_resolution": (0.0, 0.1),
             "max_ranked": (1, 100000),
+            "cloud_fallback_max_top": (0.0, 1.0),
         }
         for f in fields(self):
             if f.name in ranges:

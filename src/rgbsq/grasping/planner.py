@@ -7,8 +7,9 @@ against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning sce
 object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
 no unchecked candidate can still tie with the best one (``exhaustive=True`` checks all). Each
 rejected candidate counts once, under the first test it fails (order of
-:data:`rgbsq.grasping.types.REJECTION_REASONS`). With ``cloud_fallback`` (off by default),
-objects that keep no SQ grasp once every SQ candidate was checked get straight-down grasps
+:data:`rgbsq.grasping.types.REJECTION_REASONS`). With ``cloud_fallback`` (on by default),
+objects that keep no SQ grasp once every SQ candidate was checked and whose SQ is a plate on
+the floor (:func:`rgbsq.grasping.cloud_grasps.wants_cloud_grasps`) get straight-down grasps
 read off their measured cloud (:mod:`rgbsq.grasping.cloud_grasps`), checked the same way (no
 quality gate) and ranked after the SQ grasps.
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.cloud_check import check_grasps
-from rgbsq.grasping.cloud_grasps import cloud_grasps
+from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
@@ -232,14 +233,19 @@ class GraspPlanner:
 
         fb_cands, fb_valid, fb_opening = CandidateSet.empty(), [], np.zeros(0)
         served = {int(cands.instance_id[i]) for i, _, _ in valid}
-        unserved = [o for o in target_objs if o.instance_id not in served and len(o.cloud)]
-        if (
-            cfg.cloud_fallback
-            and self.offers_cloud_fallback
-            and unserved
-            and len(valid) < cfg.max_ranked
-        ):
+        if cfg.cloud_fallback and self.offers_cloud_fallback and len(valid) < cfg.max_ranked:
             # every SQ candidate was checked (no early stop) and these objects kept none
+            unserved = [
+                o
+                for o in target_objs
+                if o.instance_id not in served
+                and wants_cloud_grasps(
+                    o.sq, o.cloud, bin_geometry, cfg.cloud_fallback_max_top, cfg.sq_mesh_resolution
+                )
+            ]
+        else:
+            unserved = []
+        if unserved:
             t = time.perf_counter()
             fb_cands = CandidateSet.concatenate(
                 [cloud_grasps(o.cloud, o.instance_id, cfg, bin_geometry) for o in unserved]

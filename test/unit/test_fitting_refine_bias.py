@@ -121,7 +121,9 @@ def test_hypotheses_recover_a_start_with_swapped_axes() -> None:
     assert single.mre_deg > 10.0 and single.mte_mm > 5.0  # that start alone stays wrong
 
 
-def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
+def _three_starts() -> tuple[_Problem, np.ndarray, np.ndarray]:
+    """A full cloud of one SQ and three starts with wrong scales, the second also off its
+    centre, the third also turned: (problem, x0 (3, 11), R0 (3, 3, 3))."""
     rng = np.random.default_rng(1)
     gt = Superquadric((0.3, 0.2, 0.15), (0.5, 0.8), np.eye(3), (0.0, 0.0, 1.0))
     pts = gt.sample_surface(400, rng=rng)
@@ -131,6 +133,11 @@ def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
     x0[1, 8:] += 0.03
     x0[2, 5:8] = 0.2
     R0 = np.repeat(np.eye(3)[None], 3, axis=0)
+    return prob, x0, R0
+
+
+def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
+    prob, x0, R0 = _three_starts()
     c0 = prob.robust_cost(prob.residuals_batch(x0, R0, x0))
     x, c, _ = prob.solve_batch(x0.copy(), R0, x0, 10)
     assert np.all(c < 0.2 * c0)
@@ -138,15 +145,7 @@ def test_batched_levenberg_marquardt_lowers_every_cost() -> None:
 
 
 def test_batched_levenberg_marquardt_stops_converged_starts_early() -> None:
-    rng = np.random.default_rng(1)
-    gt = Superquadric((0.3, 0.2, 0.15), (0.5, 0.8), np.eye(3), (0.0, 0.0, 1.0))
-    pts = gt.sample_surface(400, rng=rng)
-    prob = _Problem(pts, None, False, 0.0)
-    prob.scale_bounds = (0.01, 2.0)
-    x0 = np.tile(np.r_[np.log([0.25, 0.25, 0.25]), 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (3, 1))
-    x0[1, 8:] += 0.03
-    x0[2, 5:8] = 0.2
-    R0 = np.repeat(np.eye(3)[None], 3, axis=0)
+    prob, x0, R0 = _three_starts()
     _, c_all, n_all = prob.solve_batch(x0.copy(), R0, x0, 20)
     x, c_early, n_early = prob.solve_batch(x0.copy(), R0, x0, 20, rtol=1e-3)
     assert n_all == 20 * 3 * 13  # every start, every iteration: 11 differences, base, trial

@@ -647,7 +647,7 @@ class CellController(Node):
             q, _ = self._current()
             result = plan_on_ground_truth(gt, self.cell, q, self._oracle, target)
             timings = {"perception": 0.0, "fitting": 0.0, "planning": time.perf_counter() - t0}
-            cands = [(c.T_world_tcp, c.opening, c.instance_id) for c in result.ranked]
+            cands = [(c.T_world_tcp, c.opening, c.instance_id, c.source) for c in result.ranked]
             msg = "ground-truth SQs (oracle)" if cands else "nothing reachable on the true SQs"
             if not gt:
                 msg = "no objects"
@@ -681,7 +681,12 @@ class CellController(Node):
         if response.success:
             for g in [response.grasp, *response.alternatives]:
                 cands.append(
-                    (pose_to_matrix(g.tcp_pose.pose), float(g.width), int(g.target_instance_id))
+                    (
+                        pose_to_matrix(g.tcp_pose.pose),
+                        float(g.width),
+                        int(g.target_instance_id),
+                        str(g.source),
+                    )
                 )
         details = {k: round(v, 4) for k, v in stage_details(stages).items()}
         return response.success, response.message, cands, scene, timings, gt_dicts, details
@@ -743,10 +748,10 @@ class CellController(Node):
         q, _ = self._current()
         plan, skipped, chosen = None, [], None
         cands = [cands[i] for i in untried_first([c[0] for c in cands], self._failed_grasps)]
-        for T, width, instance in cands:
+        for T, width, instance, source in cands:
             try:
                 plan = plan_pick(T, min(width, grp.GAP_MAX_M), q, self.cell, self.pick_config)
-                chosen = (T, width, instance)
+                chosen = (T, width, instance, source)
                 break
             except (UnreachableGraspError, ValueError) as error:
                 skipped.append(
@@ -764,7 +769,7 @@ class CellController(Node):
                 tuple(scene),
                 extra,
             )
-        T, width, instance = chosen
+        T, width, instance, source = chosen
         from rgbsq.geometry.transforms import quat_xyzw_from_matrix
 
         grasp = {
@@ -773,6 +778,7 @@ class CellController(Node):
             "approach": T[:3, 2].tolist(),
             "width": float(width),
             "flipped": plan.flipped,
+            "source": source,
         }
         if gt:  # simulation: name the true object the grasp went for in the pick log
             extra["target_object"] = object_at_grasp(grasp["position"], gt)

@@ -65,6 +65,7 @@ def candidate_to_msg(candidate, header: Header) -> GraspCandidate:
     msg.top_down_score = float(candidate.top_down)
     msg.distance_to_com = float(candidate.com_distance)
     msg.target_instance_id = int(candidate.instance_id)
+    msg.source = str(candidate.source)
     return msg
 
 

@@ -54,7 +54,7 @@ class StandIn(Node):
             self.q = np.array([msg.position[names.index(n)] for n in ur5e.JOINT_NAMES])
 
     def _candidate(self, T, width, instance, header):
-        g = GraspCandidate(width=float(width), target_instance_id=int(instance))
+        g = GraspCandidate(width=float(width), target_instance_id=int(instance), source="sq")
         g.tcp_pose.header = header
         g.tcp_pose.pose = matrix_to_pose(T)
         g.approach.x, g.approach.y, g.approach.z = (float(v) for v in T[:3, 2])

@@ -135,6 +135,7 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
     # the unreachable grasp came first every time and was skipped, never executed
     for r in executed:
         assert np.linalg.norm(np.array(r["grasp"]["position"]) - UNREACHABLE_XYZ) > 0.5
+        assert r["grasp"]["source"] == "sq"  # the candidate's origin, passed on from PlanGrasp
         skipped = r["extra"]["skipped_grasps"]
         assert any(np.allclose(s["position"], UNREACHABLE_XYZ) for s in skipped), r["extra"]
         assert r["timings"]["motion"] > 0

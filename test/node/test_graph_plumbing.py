@@ -118,6 +118,8 @@ def test_three_nodes_exchange_topics_and_chained_services_and_stop_cleanly(
         assert len(response.scene.superquadrics) >= 2
         assert response.grasp.top_down_score > 0.5
         assert 0.0 < response.grasp.width <= 0.085
+        assert response.grasp.source in ("sq", "cloud")
+        assert {g.source for g in response.alternatives} <= {"sq", "cloud"}
     finally:
         stop.set()
         camera.join()

@@ -7,7 +7,7 @@ from rgbsq.cell import PickRecord
 from rgbsq.errors import ConfigError
 from rgbsq.evaluation import EvalOptions, match_by_centre, overall, scene_figures
 from rgbsq.evaluation.harness import scene_plan
-from rgbsq.evaluation.metrics import failure_kind, picks_by_object, wilson_ci95
+from rgbsq.evaluation.metrics import failure_kind, picks_by_object, picks_by_source, wilson_ci95
 from rgbsq.evaluation.plots import project
 from rgbsq.sim.config import CellConfig
 from rgbsq.sq import Superquadric
@@ -149,3 +149,22 @@ def test_picks_are_counted_per_true_object_with_their_failure_kinds():
     assert failure_kind("no new object in the target bin (4 -> 4)") == (
         "no new object in the target bin"
     )
+
+
+def test_picks_by_source_counts_each_grasp_source():
+    def pick(i, outcome, source=None):
+        grasp = {"position": [0.4, -0.3, 0.03], **({"source": source} if source else {})}
+        return PickRecord(i, i, grasp, T, outcome, "" if outcome == "success" else "slipped")
+
+    records = [
+        pick(1, "success", "sq"),
+        pick(2, "failed", "sq"),
+        pick(3, "success", "cloud"),
+        pick(4, "success"),  # a log from before grasps said their source
+        PickRecord(5, 2, {"source": "sq"}, T, "skipped", "unreachable"),
+    ]
+    assert picks_by_source(records) == {
+        "cloud": {"attempts": 1, "picks": 1},
+        "sq": {"attempts": 2, "picks": 1},
+        "unknown": {"attempts": 1, "picks": 1},
+    }

@@ -109,6 +109,8 @@ def _demo(args) -> int:
         where = f" at {[round(v, 3) for v in g]}" if g else ""
         name = target_object_name(r.extra)
         name = f" ({name})" if name else ""
+        source = r.grasp.get("source")
+        where += f", {source} grasp" if source else ""
         t = r.timings
         print(
             f"round {r.attempt:2d}: {r.outcome:8s} object #{r.instance}{name}{where} "

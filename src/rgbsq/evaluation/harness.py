@@ -25,7 +25,7 @@ import numpy as np
 from rgbsq.cell.attribution import target_object_name
 from rgbsq.cell.records import read_records
 from rgbsq.errors import ConfigError
-from rgbsq.evaluation.metrics import overall, picks_by_object, scene_figures
+from rgbsq.evaluation.metrics import overall, picks_by_object, picks_by_source, scene_figures
 
 GRAPH_NODES = (
     ("rgbsq_perception", "depth_mask_node"),
@@ -364,6 +364,7 @@ def run_evaluation(
     left = [name for scene in scenes_out for name in scene.get("left_in_source_bin", [])]
     result.update(
         by_object=picks_by_object(all_records, left),
+        by_source=picks_by_source(all_records),
         scenes=scenes_out,
         pipeline=mode,
         pipeline_note=note,

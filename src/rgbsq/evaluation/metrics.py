@@ -175,3 +175,19 @@ def picks_by_object(
     for name in left_in_source_bin:
         row(str(name))["left"] += 1
     return dict(sorted(table.items()))
+
+
+def picks_by_source(records: Sequence[PickRecord]) -> dict[str, dict[str, int]]:
+    """Attempts and successful picks per grasp source ({source: {"attempts", "picks"}}, sorted):
+    "sq", "cloud" (the SQ planner's fallback read off the measured cloud) or a baseline's name,
+    from each record's ``grasp["source"]`` ("unknown" where the planner did not say)."""
+    table: dict[str, dict[str, int]] = {}
+    for r in records:
+        if not r.attempted:
+            continue
+        entry = table.setdefault(
+            str(r.grasp.get("source") or "unknown"), {"attempts": 0, "picks": 0}
+        )
+        entry["attempts"] += 1
+        entry["picks"] += int(r.outcome == "success")
+    return dict(sorted(table.items()))

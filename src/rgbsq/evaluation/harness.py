@@ -32,6 +32,8 @@ GRAPH_NODES = (
     ("rgbsq_fitting", "sq_fitting_node"),
     ("rgbsq_grasping", "grasp_planner_node"),
 )
+READY_MARK = "]: ready"  # each node logs "ready (...)" once its services and topics are up
+NODE_READY_TIMEOUT_S = 180.0  # a cold start of the fitting node (torch, the network) took 56 s
 
 
 @dataclass(frozen=True)
@@ -270,15 +272,15 @@ def run_evaluation(
                     )
                 )
             if mode == "graph":
-                dead = _dead_nodes(graph, [e for _, e in GRAPH_NODES], wait_s=25.0)
+                dead = _not_ready(graph, [e for _, e in GRAPH_NODES], NODE_READY_TIMEOUT_S)
                 if dead:
                     if opts.mode == "graph":
-                        raise ConfigError(f"graph nodes died at start: {dead}")
+                        raise ConfigError(f"graph nodes failed to start: {dead}")
                     graph.stop([e for _, e in GRAPH_NODES if e in graph.nodes])
                     mode = "oracle"
                     note = (
-                        f"ORACLE PIPELINE (graph nodes died at start: {dead}): grasps planned on "
-                        "the simulator's TRUE superquadrics inside cell_controller; no "
+                        f"ORACLE PIPELINE (graph nodes failed to start: {dead}): grasps planned "
+                        "on the simulator's TRUE superquadrics inside cell_controller; no "
                         "perception, no fitting; SQ metrics not measured"
                     )
                     progress(f"[eval] {note}")
@@ -381,15 +383,23 @@ def _alignment(opts: EvalOptions) -> str:
     return depth_alignment_for(opts.depth_noise)
 
 
-def _dead_nodes(graph, names: list[str], wait_s: float) -> dict[str, str]:
-    """Nodes of ``names`` that exited within ``wait_s`` (name -> last log line)."""
-    deadline = time.monotonic() + wait_s
-    while time.monotonic() < deadline:
+def _not_ready(graph, names: list[str], timeout_s: float) -> dict[str, str]:
+    """Wait until every node of ``names`` has logged that it is ready (its services and
+    topics are up: the fitting node loads its network first); {name: why} for those that
+    exited meanwhile (their last log line) or were still not ready after ``timeout_s``.
+    The first scene starts only then: a controller started earlier asked a graph whose
+    fitting service did not exist yet, and spent three rounds of its scene on the error."""
+    deadline = time.monotonic() + timeout_s
+    while True:
         dead = {n: graph.nodes[n] for n in names if not graph.nodes[n].alive}
         if dead:
             return {n: (p.log_tail(1) or f"exit {p.process.returncode}") for n, p in dead.items()}
+        waiting = [n for n in names if READY_MARK not in graph.nodes[n].logged_since_start()]
+        if not waiting:
+            return {}
+        if time.monotonic() > deadline:
+            return {n: f"not ready after {timeout_s:.0f} s" for n in waiting}
         time.sleep(0.5)
-    return {}
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:

@@ -86,6 +86,7 @@ class NodeProcess:
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_path = log_dir / f"{spec.name or spec.executable}.log"
         self._log = open(self.log_path, "ab")
+        self._log_start = self.log_path.stat().st_size  # earlier runs' lines stay in the file
         self.process = subprocess.Popen(
             spec.command(),
             env=dict(env),
@@ -105,6 +106,15 @@ class NodeProcess:
         except OSError:
             return ""
         return "\n".join(text.splitlines()[-lines:])
+
+    def logged_since_start(self) -> str:
+        """What this process has written to its log so far (not what earlier runs left)."""
+        try:
+            with open(self.log_path, "rb") as f:
+                f.seek(self._log_start)
+                return f.read().decode(errors="replace")
+        except OSError:
+            return ""
 
     def stop(self, timeout_s: float = 10.0) -> int:
         """SIGINT the process group, wait, then SIGTERM/SIGKILL; returns the exit code."""

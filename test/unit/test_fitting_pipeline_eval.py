@@ -1,5 +1,7 @@
 """Evaluation helpers (rgbsq.fitting.evaluate): grouping by view, summaries with failures."""
 
+import json
+
 import numpy as np
 
 from rgbsq.fitting.dataset import ARRAY_KEYS, PairArrays
@@ -24,7 +26,11 @@ def test_summarise_counts_failures_and_means():
     s = summarise(errs)
     assert s["n"] == 2 and s["n_failed"] == 1
     assert s["mre_deg"] == 2.0 and s["mte_mm"] == 3.0 and s["mcd_mm2"] == 4.0
-    assert summarise(np.full((2, 3), np.nan))["n"] == 0
+    none = summarise(np.full((2, 3), np.nan))
+    assert none["n"] == 0 and none["n_failed"] == 2
+    # nothing fitted: null, not NaN (which json.dumps would write and JSON readers reject)
+    assert none["mre_deg"] is None and none["median_mcd_mm2"] is None
+    json.dumps(none, allow_nan=False)
 
 
 def test_subset_index_spreads_over_the_split():

@@ -108,20 +108,17 @@ def subset_index(n: int, k: int) -> np.ndarray:
 
 
 def summarise(errs: np.ndarray) -> dict:
-    """Means (the paper's metrics), medians, ``n`` fitted and ``n_failed`` of per-pair errors."""
+    """Means (the paper's metrics), medians, ``n`` fitted and ``n_failed`` of per-pair errors.
+
+    With nothing fitted (``n`` 0, e.g. ``--max-optim 0``) the means and medians are ``None``
+    (JSON null), never NaN: NaN is not JSON and breaks the scripts that read ``--json``."""
     ok = errs[np.all(np.isfinite(errs), axis=1)]
-    mean = ok.mean(axis=0) if len(ok) else np.full(3, np.nan)
-    med = np.median(ok, axis=0) if len(ok) else np.full(3, np.nan)
-    return {
-        "mre_deg": round(float(mean[0]), 3),
-        "mte_mm": round(float(mean[1]), 3),
-        "mcd_mm2": round(float(mean[2]), 3),
-        "median_mre_deg": round(float(med[0]), 3),
-        "median_mte_mm": round(float(med[1]), 3),
-        "median_mcd_mm2": round(float(med[2]), 3),
-        "n": len(ok),
-        "n_failed": len(errs) - len(ok),
-    }
+    out: dict = {}
+    for stat, fn in (("", np.mean), ("median_", np.median)):
+        vals = fn(ok, axis=0) if len(ok) else [None] * 3
+        for name, v in zip(("mre_deg", "mte_mm", "mcd_mm2"), vals, strict=True):
+            out[stat + name] = None if v is None else round(float(v), 3)
+    return {**out, "n": len(ok), "n_failed": len(errs) - len(ok)}
 
 
 def _job(args: tuple) -> tuple[tuple[str, str], dict]:
@@ -159,6 +156,7 @@ def _png(result: dict, path: Path) -> None:
     for ax, (key, label) in zip(axes, metrics, strict=True):
         for j, split in enumerate(("seen", "unseen")):
             vals = [result["methods"][m][split][key] for m in names]
+            vals = [np.nan if v is None else v for v in vals]  # nothing fitted: no bar
             ax.bar(x + (j - 0.5) * 0.38, vals, 0.38, label=split)
         ax.set_xticks(x, names, rotation=30, ha="right")
         ax.set_title(label)

@@ -16,7 +16,8 @@ grasp_planner_node:
     # obstacles, not grasp targets
     min_depth_coverage: 0.3
     # complete each SQ whose axis is near vertical down to the bin floor or the object under it,
-    # through space the camera cannot see (seen from above, an upright can is a floating disc)
+    # through space the camera cannot see (seen from above, an upright can is a floating disc),
+    # and trim an SQ that sinks more than 4 mm into the floor back to it (its top kept)
     rest_on_support: true
     # an instance whose points lie mostly inside a larger instance's SQ is a part of that object
     # (the masks cut a U-channel or a mug along a crease): its points join the larger one

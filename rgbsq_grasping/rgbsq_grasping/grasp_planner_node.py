@@ -134,7 +134,8 @@ class GraspPlannerNode(Node):
             d(
                 description="complete each SQ whose axis is near vertical down to the bin floor "
                 "or the object under it, through space the camera cannot see (an upright can "
-                "seen from above is a floating disc otherwise); see rgbsq.grasping.support",
+                "seen from above is a floating disc otherwise), and trim one that sinks into the "
+                "floor back to it; see rgbsq.grasping.support",
             ),
         )
         self.declare_parameter(

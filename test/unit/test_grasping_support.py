@@ -111,6 +111,50 @@ def test_scene_assembly_does_not_score_the_added_part():
     assert np.mean(done.quality.scores) > 0.5
 
 
+def _rot_x(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _top(sq: Superquadric) -> float:
+    return float(sq.sample_surface(2000)[:, 2].max())
+
+
+def test_a_box_sunk_into_the_floor_is_trimmed_to_it_with_its_top_kept():
+    box = Superquadric([0.04, 0.03, 0.03], [0.1, 0.1], np.eye(3), [0.05, 0.0, 0.015])
+    (out,) = rest_on_support([(1, box, _top_cloud(box, 0.045))], FLOOR_Z, CAMERA_ABOVE)
+    assert out.added == pytest.approx(-0.015, abs=2e-3)
+    assert _bottom(out.sq) == pytest.approx(0.0, abs=1e-3)
+    assert _top(out.sq) == pytest.approx(_top(box), abs=1e-3)
+    np.testing.assert_allclose(out.sq.scales[:2], box.scales[:2])
+    assert out.observed_above_z == -np.inf and out.support_z == FLOOR_Z
+
+
+@pytest.mark.parametrize("turn", [0.0, 0.6, np.pi / 4])
+def test_a_lying_spindle_sunk_into_the_floor_is_turned_about_its_axis_and_trimmed(turn):
+    # axis of revolution (SQ z) along world x, then turned about it: no SQ axis is vertical
+    # for turn = pi / 4, but the round cross-section makes any turn the same solid
+    R_lying = _rot_x(turn) @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    spindle = Superquadric([0.03, 0.03, 0.08], [0.8, 1.0], R_lying, [0.0, 0.0, 0.018])
+    (out,) = rest_on_support([(1, spindle, _top_cloud(spindle, 0.048))], FLOOR_Z, CAMERA_ABOVE)
+    assert _bottom(spindle) < -0.01
+    assert _bottom(out.sq) == pytest.approx(0.0, abs=1e-3)
+    assert _top(out.sq) == pytest.approx(_top(spindle), abs=1e-3)
+    assert out.sq.scales[2] == pytest.approx(0.08)  # its length is untouched
+    np.testing.assert_allclose(np.abs(out.sq.rotation[:, 2]), [1.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_slight_deep_or_unaligned_sinks_are_left_alone():
+    slight = Superquadric([0.04, 0.03, 0.03], [0.1, 0.1], np.eye(3), [0.05, 0.0, 0.027])
+    deep = Superquadric([0.04, 0.03, 0.03], [0.1, 0.1], np.eye(3), [0.05, 0.0, -0.005])
+    # a box (no round cross-section) tilted 45 deg about x: no axis near vertical
+    tilted = Superquadric([0.04, 0.03, 0.02], [0.1, 0.1], _rot_x(np.pi / 4), [0.2, 0.0, 0.02])
+    fits = [(k, sq, _top_cloud(sq, _top(sq))) for k, sq in enumerate((slight, deep, tilted))]
+    assert _bottom(tilted) < -0.01 and _bottom(slight) < 0.0
+    for out, (_k, sq, _c) in zip(rest_on_support(fits, FLOOR_Z, CAMERA_ABOVE), fits, strict=True):
+        assert out.added == 0.0 and out.sq is sq
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [
@@ -120,6 +164,8 @@ def test_scene_assembly_does_not_score_the_added_part():
         {"fractions": (1.5,)},
         {"n_samples": 10},
         {"ray_radius": 0.0},
+        {"min_sink": -0.001},
+        {"max_trim_share": 1.0},
     ],
 )
 def test_config_rejects_out_of_range_values(kwargs):

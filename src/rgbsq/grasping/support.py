@@ -19,6 +19,14 @@ fits are 10–30 mm.
   measured point on the same camera ray (the camera saw past them; free space). If they do, a
   shorter stretch is tried (``fractions``) and the longest hidden one kept.
 
+The converse holds too: nothing lies inside the bin floor. A fit from a noisy cloud (ToF depth
+on a shiny spindle) can reach 1–2 cm below it, and then every grasp across the SQ puts a
+fingertip into the floor and is rejected. An SQ whose bottom sinks more than ``min_sink`` under
+the floor is trimmed from below to the floor along its near-vertical axis (top kept); an SQ of
+revolution (``a1 ≈ a2``, ``e2 ≈ 1``) lying on its side is first turned about its own axis, a
+symmetry, so that one cross-section axis is vertical. Only the floor trims: the other objects'
+SQs are estimates themselves.
+
 This is the planning-scene counterpart of treating unknown space as occupied. The added part is
 never observed, so :func:`rgbsq.grasping.scene_assembly.scene_objects_from_fits` leaves it out of
 the per-point fit quality (as it does the SQ's far side).
@@ -51,6 +59,11 @@ class SupportConfig:
         grazing angles a surface covers less than a pixel and is not expected in the cloud).
     fractions: shares of the gap tried, longest first.
     n_samples: SQ surface samples per object.
+    min_sink: an SQ reaching deeper than this under the floor is trimmed to it.
+    max_trim_share: at most this share of an SQ's vertical extent is trimmed; a fit sunk deeper
+        is wrong in more than its bottom and is left as it is.
+    revolution_tol: relative difference of a1, a2 (and of e2 from 1) within which an SQ counts
+        as one of revolution about its z axis.
     """
 
     max_tilt_deg: float = 20.0
@@ -61,6 +74,9 @@ class SupportConfig:
     min_view_cos: float = 0.2
     fractions: tuple[float, ...] = (1.0, 0.75, 0.5, 0.25)
     n_samples: int = 800
+    min_sink: float = 0.004
+    max_trim_share: float = 0.5
+    revolution_tol: float = 0.1
 
     def __post_init__(self) -> None:
         checks = (
@@ -70,6 +86,9 @@ class SupportConfig:
             ("ray_radius", 1e-4, 0.02),
             ("max_seen_through", 0.0, 1.0),
             ("min_view_cos", 0.0, 1.0),
+            ("min_sink", 0.0, 0.2),
+            ("max_trim_share", 0.0, 0.9),
+            ("revolution_tol", 0.0, 0.5),
         )
         for name, lo, hi in checks:
             value = getattr(self, name)
@@ -88,9 +107,10 @@ class SupportConfig:
 class SupportedSQ:
     """An SQ after :func:`rest_on_support`.
 
-    sq: the (possibly stretched) SQ, world frame; added: height added at the bottom [m] (0 when
-    unchanged); observed_above_z: world height [m] of the fitted SQ's bottom — surface below
-    it was added, not observed (−inf when nothing was added); support_z: what it rests on [m].
+    sq: the (possibly stretched or trimmed) SQ, world frame; added: height added at the bottom
+    [m] (0 when unchanged, negative when trimmed to the floor); observed_above_z: world height
+    [m] of the fitted SQ's bottom — surface below it was added, not observed (−inf when nothing
+    was added); support_z: what it rests on [m].
     """
 
     sq: Superquadric
@@ -108,13 +128,56 @@ def _vertical_axis(sq: Superquadric, max_tilt_deg: float) -> int | None:
 
 def stretched_down(sq: Superquadric, axis: int, height: float) -> Superquadric:
     """``sq`` with ``height`` [m] of world-z extent added at its bottom along SQ axis ``axis``
-    (near vertical); the top stays where it is."""
+    (near vertical; a negative height cuts it back); the top stays where it is."""
     direction = sq.rotation[:, axis]
     cz = abs(float(direction[2]))
     down = direction if direction[2] < 0 else -direction
     scales = np.array(sq.scales, dtype=float)
     scales[axis] += 0.5 * height / cz
     return sq.replace(scales=scales, translation=sq.translation + down * (0.5 * height / cz))
+
+
+def _turned_upright(sq: Superquadric, tol: float) -> Superquadric:
+    """``sq`` turned about its own z axis so that its x axis points as close to world z as it
+    can, when that is a symmetry (``a1``, ``a2`` within ``tol`` of each other, ``e2`` within
+    ``tol`` of 1: a round cross-section); ``sq`` itself otherwise."""
+    a1, a2, _ = sq.scales
+    if abs(a1 - a2) > tol * max(a1, a2) or abs(sq.shapes[1] - 1.0) > tol:
+        return sq
+    z = sq.rotation[:, 2]
+    up = np.array([0.0, 0.0, 1.0]) - z[2] * z  # world z projected on the cross-section plane
+    norm = float(np.linalg.norm(up))
+    if norm < 1e-6:  # standing upright: z is the vertical axis already
+        return sq
+    new_x = up / norm
+    R = np.column_stack([new_x, np.cross(z, new_x), z])
+    scale = 0.5 * (a1 + a2)
+    return sq.replace(rotation=R, scales=np.array([scale, scale, sq.scales[2]]))
+
+
+def trimmed_to_floor(sq: Superquadric, floor_z: float, cfg: SupportConfig) -> Superquadric | None:
+    """``sq`` cut back from below to ``floor_z`` [m] along its near-vertical axis (its top kept),
+    or None when it does not sink more than ``cfg.min_sink`` under the floor, has no axis within
+    ``cfg.max_tilt_deg`` of vertical, or would lose more than ``cfg.max_trim_share`` of its
+    height."""
+    z = sq.sample_surface(cfg.n_samples)[:, 2]
+    sink = floor_z - float(z.min())
+    if sink <= cfg.min_sink:
+        return None
+    if sink > cfg.max_trim_share * float(np.ptp(z)):
+        return None
+    upright = (
+        sq
+        if _vertical_axis(sq, cfg.max_tilt_deg) is not None
+        else _turned_upright(sq, cfg.revolution_tol)
+    )
+    axis = _vertical_axis(upright, cfg.max_tilt_deg)
+    if axis is None:
+        return None
+    try:
+        return stretched_down(upright, axis, -sink)
+    except InvalidSuperquadricError:  # below the SQ's smallest scale: leave it
+        return None
 
 
 def _under_footprint(sq: Superquadric, points: np.ndarray) -> np.ndarray:
@@ -171,6 +234,12 @@ def rest_on_support(
     out = []
     for k, (_instance, sq, _cloud) in enumerate(fits):
         bottom = float(samples[k][:, 2].min())
+        if bottom < floor_z - cfg.min_sink:
+            trimmed = trimmed_to_floor(sq, floor_z, cfg)
+            if trimmed is not None:
+                height = float(trimmed.sample_surface(cfg.n_samples)[:, 2].min()) - bottom
+                out.append(SupportedSQ(trimmed, -height, -np.inf, float(floor_z)))
+                continue
         axis = _vertical_axis(sq, cfg.max_tilt_deg)
         if axis is None:
             out.append(SupportedSQ(sq, 0.0, -np.inf, np.nan))

@@ -53,6 +53,23 @@ class RoundPlan:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class FittedFrame:
+    """One camera frame through perception and fitting (:meth:`PipelineRounds.fit_frame`).
+
+    fits: (instance id, SQ world frame, measured cloud (N, 3) world [m]) per fitted instance;
+    counts: instance id -> (measured points, mask area [px]); camera_position: (3,) [m];
+    truth_of: instance id -> id of the true object it shows (0 = none); timings_s: seconds per
+    stage (perception, fitting).
+    """
+
+    fits: list
+    counts: dict[int, tuple[int, int]]
+    camera_position: np.ndarray
+    truth_of: dict[int, int]
+    timings_s: dict[str, float]
+
+
 class OracleRounds:
     """Plans on the true SQs of the source bin (see :mod:`rgbsq.cell.oracle`).
 
@@ -170,13 +187,11 @@ class PipelineRounds:
             f"{self.fit_method} fit), in-process"
         )
 
-    def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
-        from rgbsq.cell.oracle import source_bin_geometry
+    def fit_frame(self, session) -> FittedFrame:
+        """A fresh camera frame of ``session`` through perception and fitting."""
         from rgbsq.geometry import transform_points
-        from rgbsq.grasping.scene_assembly import planning_inputs
         from rgbsq.perception.camera import CameraIntrinsics
 
-        cell = session.config.cell
         t0 = time.perf_counter()
         frame = session.capture()
         self.last_frame = frame
@@ -200,9 +215,25 @@ class PipelineRounds:
             if f.superquadric is not None
         ]
         t2 = time.perf_counter()
-        scene = planning_inputs(
+        return FittedFrame(
             fitted,
             {int(c.instance_id): (len(c.points_camera), c.mask_area) for c in seen.clouds},
+            camera,
+            majority_truth(seen.instance_mask, frame.segmentation),
+            {"perception": t1 - t0, "fitting": t2 - t1},
+        )
+
+    def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
+        from rgbsq.cell.oracle import source_bin_geometry
+        from rgbsq.grasping.scene_assembly import planning_inputs
+
+        cell = session.config.cell
+        fitted_frame = self.fit_frame(session)
+        fitted, camera = fitted_frame.fits, fitted_frame.camera_position
+        t2 = time.perf_counter()
+        scene = planning_inputs(
+            fitted,
+            fitted_frame.counts,
             camera,
             float(cell.source_bin.T_world_bin[2, 3]) if self.rest_on_support else None,
             join_parts=self.join_parts,
@@ -221,8 +252,8 @@ class PipelineRounds:
         return RoundPlan(
             result,
             objects,
-            majority_truth(seen.instance_mask, frame.segmentation),
-            {"perception": t1 - t0, "fitting": t2 - t1, "planning": t3 - t2},
+            fitted_frame.truth_of,
+            {**fitted_frame.timings_s, "planning": t3 - t2},
         )
 
 

@@ -155,16 +155,15 @@ def _turned_upright(sq: Superquadric, tol: float) -> Superquadric:
     return sq.replace(rotation=R, scales=np.array([scale, scale, sq.scales[2]]))
 
 
-def trimmed_to_floor(sq: Superquadric, floor_z: float, cfg: SupportConfig) -> Superquadric | None:
+def trimmed_to_floor(
+    sq: Superquadric, surface_z: np.ndarray, floor_z: float, cfg: SupportConfig
+) -> Superquadric | None:
     """``sq`` cut back from below to ``floor_z`` [m] along its near-vertical axis (its top kept),
     or None when it does not sink more than ``cfg.min_sink`` under the floor, has no axis within
     ``cfg.max_tilt_deg`` of vertical, or would lose more than ``cfg.max_trim_share`` of its
-    height."""
-    z = sq.sample_surface(cfg.n_samples)[:, 2]
-    sink = floor_z - float(z.min())
-    if sink <= cfg.min_sink:
-        return None
-    if sink > cfg.max_trim_share * float(np.ptp(z)):
+    height. surface_z: (M,) world heights [m] of samples on ``sq``'s surface."""
+    sink = floor_z - float(np.min(surface_z))
+    if sink <= cfg.min_sink or sink > cfg.max_trim_share * float(np.ptp(surface_z)):
         return None
     upright = (
         sq
@@ -234,12 +233,10 @@ def rest_on_support(
     out = []
     for k, (_instance, sq, _cloud) in enumerate(fits):
         bottom = float(samples[k][:, 2].min())
-        if bottom < floor_z - cfg.min_sink:
-            trimmed = trimmed_to_floor(sq, floor_z, cfg)
-            if trimmed is not None:
-                height = float(trimmed.sample_surface(cfg.n_samples)[:, 2].min()) - bottom
-                out.append(SupportedSQ(trimmed, -height, -np.inf, float(floor_z)))
-                continue
+        trimmed = trimmed_to_floor(sq, samples[k][:, 2], floor_z, cfg)
+        if trimmed is not None:  # cut back by its sink under the floor
+            out.append(SupportedSQ(trimmed, bottom - floor_z, -np.inf, float(floor_z)))
+            continue
         axis = _vertical_axis(sq, cfg.max_tilt_deg)
         if axis is None:
             out.append(SupportedSQ(sq, 0.0, -np.inf, np.nan))

@@ -38,6 +38,10 @@ def test_generate_resume_and_split_by_identity(tmp_path):
     assert first.stat().st_mtime_ns == mtime  # the finished shard was not rewritten
     assert m2["runs"][-1]["new_shards"] == 2
     assert not list(out.rglob("*.tmp*"))  # atomic writes leave no temporaries
+    # a complete dataset is only read: parallel evaluation workers load it at the same time
+    man_mtime = (out / "manifest.json").stat().st_mtime_ns
+    assert len(generate(out, CFG, workers=1, progress=False)["shards"]) == 3
+    assert (out / "manifest.json").stat().st_mtime_ns == man_mtime
     manifest = json.loads((out / "manifest.json").read_text())
     tr, te = load_split(out, "train"), load_split(out, "test")
     assert len(tr) == 40 and len(te) == 20

@@ -95,7 +95,8 @@ def fps_fixed(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarra
 
 
 def _atomic_write_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    # one temporary per process: readers that find nothing to do may run side by side
+    tmp = path.with_suffix(path.suffix + f".{os.getpid()}.tmp")
     tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, path)
 
@@ -193,6 +194,7 @@ def generate(
             )
     else:
         manifest = {"version": 1, "config": cfg_dict, "object_ids": ids, "shards": {}}
+    n_listed = len(manifest["shards"])
     jobs = []
     for split, total, base in (("train", cfg.n_train, 0), ("test", cfg.n_test, 1_000_000)):
         (out / split).mkdir(exist_ok=True)
@@ -210,6 +212,8 @@ def generate(
             jobs.append(ShardJob(split, i, seed, n, str(out / rel)))
     if max_shards is not None:
         jobs = jobs[:max_shards]
+    if not jobs and man_path.exists() and len(manifest["shards"]) == n_listed:
+        return manifest  # complete: read only (parallel evaluation workers load it at once)
     _atomic_write_json(man_path, manifest)
     t0 = time.perf_counter()
     bar = tqdm(total=len(jobs), desc="dataset shards", disable=not progress, unit="shard")

@@ -37,7 +37,9 @@ def _render(objects: list[ds.SceneObject], seed: int = 0):
 
 def _object(scales, shapes, seed: int, xy=(0.0, 0.0), lift: float = 0.0) -> ds.SceneObject:
     cat = [ds.CatalogueObject(0, np.array(scales), np.array(shapes))]
-    obj = ds.random_scene(np.random.default_rng(seed), cat, np.array([0]), 1)[0]
+    # the tests place the objects themselves (xy, lift): the plain floor placement they were
+    # written against (its lowest point from the coarse mesh), not the stacking search
+    obj = ds.random_scene(np.random.default_rng(seed), cat, np.array([0]), 1, "overlapping")[0]
     T = obj.T_world_sq.copy()
     T[:3, 3] += np.r_[xy, lift]
     return ds.SceneObject(0, obj.scales, obj.shapes, T)

@@ -10,6 +10,13 @@ import json
 
 DEFAULT_DATASET = "runs/fit_dataset"
 DEFAULT_RUN = "runs/fit_train"
+PLACEMENT_ARG = {
+    "default": "stacked",
+    "choices": ("stacked", "overlapping"),
+    "help": "synth clutter: objects lowered onto the floor or each other without overlapping "
+    "(default), or placed ignoring each other so they interpenetrate (the data of the "
+    "committed checkpoints)",
+}
 
 
 def _dataset_generate(args: argparse.Namespace) -> int:
@@ -25,6 +32,7 @@ def _dataset_generate(args: argparse.Namespace) -> int:
         pairs_per_shard=args.pairs_per_shard,
         n_points=args.n_points,
         seed=args.seed,
+        placement=args.placement,
     )
     t0 = time.perf_counter()
     manifest = generate(args.out, cfg, workers=args.workers, progress=not args.json)
@@ -64,6 +72,7 @@ def _eval_fit(args: argparse.Namespace) -> int:
         progress=not args.json,
         max_optim=args.max_optim,
         workers=args.workers,
+        placement=args.placement,
     )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
@@ -92,6 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     gen.add_argument("--n-points", type=int, default=1024)
     gen.add_argument("--workers", type=int, default=2)
     gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--placement", **PLACEMENT_ARG)
     gen.add_argument("--json", action="store_true")
     gen.set_defaults(func=_dataset_generate)
 
@@ -121,6 +131,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--methods", default=None, help="comma list (default: all)")
     ev.add_argument("--png", default="runs/eval_fit.png")
     ev.add_argument("--workers", type=int, default=2, help="parallel (method, split) jobs")
+    ev.add_argument("--placement", **PLACEMENT_ARG)
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_eval_fit)
 

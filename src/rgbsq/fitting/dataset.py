@@ -59,6 +59,9 @@ class DatasetConfig:
     test_fraction: float = 0.2
     isolated_fraction: float = 0.5  # share of pairs from single-object scenes
     clutter_objects: tuple[int, int] = (4, 10)
+    # synth source: "stacked" (no two objects overlap) or "overlapping" (the committed
+    # checkpoints' data); see rgbsq.fitting.dataset_synth.random_scene
+    placement: str = "stacked"
     seed: int = 0  # object catalogue + split + scenes
     scene_seed: int = 0  # != 0: other scenes of the same objects and split (evaluation sets)
 
@@ -67,6 +70,10 @@ class DatasetConfig:
             raise ConfigError(f"source must be 'synth' or 'cell', got {self.source!r}")
         if not 0.0 < self.test_fraction < 1.0:
             raise ConfigError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
+        if self.placement not in ("stacked", "overlapping"):
+            raise ConfigError(
+                f"placement must be 'stacked' or 'overlapping', got {self.placement!r}"
+            )
         if self.pairs_per_shard < 1 or self.n_points < 8:
             raise ConfigError("pairs_per_shard must be >= 1 and n_points >= 8")
 
@@ -114,6 +121,10 @@ def _n_objects(cfg: DatasetConfig) -> int:
     from rgbsq.sim.objects import get_object_set
 
     return len(get_object_set(cfg.object_set))
+
+
+#: what a manifest written before a config key existed means by leaving it out
+_LEGACY_KEYS = {"placement": "overlapping"}
 
 
 def _json_config(cfg: DatasetConfig) -> dict:
@@ -185,11 +196,12 @@ def generate(
     cfg_dict = _json_config(cfg)
     if man_path.exists():
         manifest = json.loads(man_path.read_text())
-        # keys added to DatasetConfig later take their defaults in older manifests
-        old = {**_json_config(DatasetConfig()), **manifest["config"]}
+        # keys added to DatasetConfig later take their defaults in older manifests, except
+        # the placement: datasets written before it existed are "overlapping"
+        old = {**_json_config(DatasetConfig()), **_LEGACY_KEYS, **manifest["config"]}
         if old != cfg_dict:
             raise ConfigError(
-                f"{out} holds a dataset with config {manifest['config']}, asked for {cfg_dict}; "
+                f"{out} holds a dataset with config {old}, asked for {cfg_dict}; "
                 "use another directory"
             )
     else:

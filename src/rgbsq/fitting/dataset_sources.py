@@ -50,7 +50,7 @@ def synth_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
         n_obj = (
             int(rng.integers(cfg.clutter_objects[0], cfg.clutter_objects[1] + 1)) if clutter else 1
         )
-        objects = ds.random_scene(rng, catalogue, id_arr, n_obj)
+        objects = ds.random_scene(rng, catalogue, id_arr, n_obj, cfg.placement)
         for v, T_wc in enumerate(ds.view_poses(rng, cfg.n_views)):
             clouds = ds.render_partial_clouds(objects, T_wc, cfg.min_points)
             T_cw = np.linalg.inv(T_wc)

@@ -19,6 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from rgbsq.errors import ConfigError
+from rgbsq.sq.implicit import inside_outside
+from rgbsq.sq.sampling import sample_surface_local
+
 BIN_INNER = (0.40, 0.30)  # bin inner x, y size [m], centred on the world origin here
 CAMERA_HEIGHT = 0.70  # [m] above the bin floor
 IMAGE_SIZE = (640, 480)
@@ -114,15 +118,41 @@ class SceneObject:
     T_world_sq: np.ndarray  # (4, 4)
 
 
+#: how objects of a cluttered scene are placed (:func:`random_scene`)
+PLACEMENTS = ("stacked", "overlapping")
+#: vertical step of the stacking search [m]: a stacked object rests within this of what holds it
+STACK_STEP_M = 0.002
+_STACK_RANGE_M = 0.6  # highest lift searched above the floor contact [m]
+
+
 def random_scene(
-    rng: np.random.Generator, catalogue: list[CatalogueObject], ids: np.ndarray, n_objects: int
+    rng: np.random.Generator,
+    catalogue: list[CatalogueObject],
+    ids: np.ndarray,
+    n_objects: int,
+    placement: str = "stacked",
 ) -> list[SceneObject]:
     """Place ``n_objects`` catalogue objects (drawn from ``ids``) at random poses in the bin.
 
-    Orientation is uniform; the object's lowest point is put on the floor (z = 0) plus a random
-    lift of up to 4 cm in clutter, so objects overlap and occlude like a loose pile.
+    Orientation and xy position are uniform. ``placement``:
+
+    - ``"stacked"`` (default): each object in turn is lowered vertically from above until it
+      rests on the floor (z = 0) or on an object placed before it (within ``STACK_STEP_M``), so
+      no two objects overlap, as in a bin objects were dropped into (the pile is not settled by
+      physics: an object may balance on an edge);
+    - ``"overlapping"``: the object's lowest point on the floor plus a random lift of up to
+      4 cm in clutter, ignoring the others: objects interpenetrate (how the data of the
+      committed checkpoints was made; kept to reproduce it). In the 500-pair unseen evaluation
+      set made this way, 28 % of the clutter pairs had more than 30 % of their surface inside
+      another object (58 % more than 10 %).
+
+    Both draw the same random numbers, so a seed gives the same objects, orientations and xy
+    positions in either placement.
     """
-    out = []
+    if placement not in PLACEMENTS:
+        raise ConfigError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+    out: list[SceneObject] = []
+    placed: list[_Samples] = []
     for oid in rng.choice(ids, size=n_objects, replace=True):
         obj = catalogue[int(oid)]
         R = Rotation.random(random_state=rng).as_matrix()
@@ -131,10 +161,92 @@ def random_scene(
         half = np.array(BIN_INNER) / 2 - 0.03
         lift = rng.uniform(0.0, 0.04) if n_objects > 1 else 0.0
         t = np.r_[rng.uniform(-half, half), -low + lift]
+        if placement == "stacked":
+            samples = _Samples.of(obj, R)
+            t[2] = _resting_height(samples, t[:2], placed)
+            placed.append(samples.moved(t))
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, t
         out.append(SceneObject(obj.object_id, obj.scales, obj.shapes, T))
     return out
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """An object's surface samples for the overlap tests of the stacked placement.
+
+    coarse: (Vc, 3) mesh vertices, dense: (Vd, 3) near-uniform surface points [m] (rotated, about
+    ``centre``); scales, shapes, R: the SQ; centre: (3,) [m] where it is (zeros until placed).
+    """
+
+    coarse: np.ndarray
+    dense: np.ndarray
+    scales: np.ndarray
+    shapes: np.ndarray
+    R: np.ndarray
+    centre: np.ndarray
+
+    @staticmethod
+    def of(obj: CatalogueObject, R: np.ndarray) -> _Samples:
+        coarse = sq_mesh(obj.scales, obj.shapes, 16)[0] @ R.T
+        dense = sample_surface_local(obj.scales, obj.shapes, _DENSE_SAMPLES) @ R.T
+        return _Samples(coarse, dense, obj.scales, obj.shapes, R, np.zeros(3))
+
+    def moved(self, centre: np.ndarray) -> _Samples:
+        c = np.asarray(centre, dtype=float)
+        return _Samples(
+            self.coarse + c, self.dense + c, self.scales, self.shapes, self.R, c.copy()
+        )
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Which points (..., 3) [m] lie inside this (placed) SQ."""
+        local = (points - self.centre) @ self.R
+        F = inside_outside(local.reshape(-1, 3), self.scales, self.shapes)
+        return (F < 1.0).reshape(points.shape[:-1])
+
+
+_DENSE_SAMPLES = 1500  # spacing below 1 cm on the largest catalogue objects
+
+
+def _collides(
+    new: _Samples, centres: np.ndarray, placed: list[_Samples], dense: bool
+) -> np.ndarray:
+    """For candidate centres (Z, 3) [m] of ``new``: does it overlap any of ``placed``? (Z,)
+
+    Overlap = a surface sample of one inside the other, tested both ways on the coarse
+    (mesh vertices) or the dense samples."""
+    pts_new = new.dense if dense else new.coarse
+    hit = np.zeros(len(centres), dtype=bool)
+    for other in placed:
+        pts_other = other.dense if dense else other.coarse
+        # only heights at which the two vertical extents meet can overlap
+        z = centres[:, 2]
+        near = (z + pts_new[:, 2].max() >= pts_other[:, 2].min()) & (
+            z + pts_new[:, 2].min() <= pts_other[:, 2].max()
+        )
+        near &= ~hit
+        if not near.any():
+            continue
+        c = centres[near]
+        h = other.inside(pts_new[None] + c[:, None]).any(axis=1)
+        h |= new.inside(pts_other[None] - c[:, None]).any(axis=1)  # new is at the origin
+        hit[np.flatnonzero(near)[h]] = True
+    return hit
+
+
+def _resting_height(new: _Samples, xy: np.ndarray, placed: list[_Samples]) -> float:
+    """Lowest centre height [m], from the lowest point on the floor upwards in steps of
+    ``STACK_STEP_M``, at which ``new`` (centred at ``xy``) overlaps none of ``placed``: screened
+    on the mesh vertices at every height, confirmed on the dense samples."""
+    z_floor = -float(new.dense[:, 2].min())
+    zs = z_floor + np.arange(0.0, _STACK_RANGE_M, STACK_STEP_M)
+    centres = np.column_stack([np.broadcast_to(xy, (len(zs), 2)), zs])
+    if not placed:
+        return z_floor
+    for k in np.flatnonzero(~_collides(new, centres, placed, dense=False)):
+        if not _collides(new, centres[k : k + 1], placed, dense=True)[0]:
+            return float(zs[k])
+    return float(zs[-1])
 
 
 _RAYS: list[np.ndarray] = []

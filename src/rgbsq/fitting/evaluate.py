@@ -1,9 +1,11 @@
 """``rgbsq eval fit``: SQ fitting accuracy of every method on seen and unseen objects.
 
 The evaluation set is generated once (seeded) with the dataset writer and cached under
-``.cache/rgbsq/fit_eval``: ``unseen`` = objects of the test split (never in training),
-``seen`` = training objects in new scenes (other scene seeds than the training data). Half of
-the pairs of each come from single-object scenes, half from clutter. A Gaussian depth-like
+``.cache/rgbsq/fit_eval/u<N>_s<M>_<placement>``: ``unseen`` = objects of the test split (never
+in training), ``seen`` = training objects in new scenes (other scene seeds than the training
+data). Half of the pairs of each come from single-object scenes, half from clutter, its objects
+stacked without overlapping (``placement="overlapping"``: the set the figures before that
+placement existed were measured on, objects sinking into each other). A Gaussian depth-like
 noise of ``noise_mm`` (1 mm, seeded) is added to every cloud. Pairs of one scene view are
 fitted together (one batched network call per view, as the ROS node will).
 
@@ -28,17 +30,24 @@ EVAL_CACHE = Path(".cache/rgbsq/fit_eval")
 NOISE_MM = 1.0
 
 
-def eval_config(n_unseen: int, n_seen: int) -> DatasetConfig:
+def eval_config(n_unseen: int, n_seen: int, placement: str = "stacked") -> DatasetConfig:
     """Same catalogue and split as the training data (seed 0), other scenes (scene_seed 1)."""
     return DatasetConfig(
-        n_train=n_seen, n_test=n_unseen, pairs_per_shard=100, scene_seed=1, isolated_fraction=0.5
+        n_train=n_seen,
+        n_test=n_unseen,
+        pairs_per_shard=100,
+        scene_seed=1,
+        isolated_fraction=0.5,
+        placement=placement,
     )
 
 
-def load_eval_set(n_unseen: int, n_seen: int, progress: bool = False) -> dict[str, PairArrays]:
+def load_eval_set(
+    n_unseen: int, n_seen: int, progress: bool = False, placement: str = "stacked"
+) -> dict[str, PairArrays]:
     """Generate (first call) or load the cached evaluation pairs; {"unseen": ..., "seen": ...}."""
-    root = EVAL_CACHE / f"u{n_unseen}_s{n_seen}"
-    generate(root, eval_config(n_unseen, n_seen), workers=2, progress=progress)
+    root = EVAL_CACHE / f"u{n_unseen}_s{n_seen}_{placement}"
+    generate(root, eval_config(n_unseen, n_seen, placement), workers=2, progress=progress)
     return {"unseen": load_split(root, "test"), "seen": load_split(root, "train")}
 
 
@@ -127,9 +136,9 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
 
     from rgbsq.errors import MissingResourceError
 
-    method, split, n_unseen, n_seen, checkpoint_dir, max_optim = args
+    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement = args
     torch.set_num_threads(1)
-    data = load_eval_set(n_unseen, n_seen)[split]
+    data = load_eval_set(n_unseen, n_seen, placement=placement)[split]
     cap = max_optim if method == "optim_only" else None
     try:
         errs, ms = evaluate_method(method, data, checkpoint_dir, max_pairs=cap, threads=1)
@@ -182,15 +191,20 @@ def run_eval(
     progress: bool = False,
     max_optim: int = 50,
     workers: int = 2,
+    placement: str = "stacked",
 ) -> dict:
-    """Evaluate ``methods`` (default all of METHODS); returns the ``--json`` dict."""
+    """Evaluate ``methods`` (default all of METHODS); returns the ``--json`` dict.
+
+    ``placement``: how the evaluation scenes' clutter is made
+    (:func:`rgbsq.fitting.dataset_synth.random_scene`); ``"overlapping"`` gives the set the
+    figures before the stacked placement were measured on."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    sets = load_eval_set(n_unseen, n_seen, progress=progress)
+    sets = load_eval_set(n_unseen, n_seen, progress=progress, placement=placement)
     todo = methods or list(METHODS)
     jobs = [
-        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim)
+        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement)
         for m in todo
         for split in ("seen", "unseen")
     ]
@@ -221,6 +235,7 @@ def run_eval(
         out["optim_subset"][m] = {k: v["subset"] for k, v in vals.items()}
     out["n_pairs"] = {k: len(v) for k, v in sets.items()}
     out["noise_mm"] = NOISE_MM
+    out["placement"] = placement
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if png:
         _png(out, Path(png))

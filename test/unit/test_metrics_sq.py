@@ -100,3 +100,34 @@ def test_mcd_units_and_aggregation() -> None:
     assert e.mte_mm == pytest.approx(2.0)
     m = mean_errors([e, sq_errors(a, a)])
     assert m.mte_mm == pytest.approx(1.0) and m.to_dict()["mre_deg"] == pytest.approx(0.0)
+
+
+def test_relabelled_parametrisation_of_the_same_surface_has_no_rotation_error() -> None:
+    # a rounded plate as `rgbsq eval fit` fitted it: the truth labels its thin axis z, the fit
+    # y, with other exponents; both describe nearly the same surface
+    gt = Superquadric([0.0494, 0.0935, 0.0136], [1.72, 1.28], np.eye(3), [0, 0, 0])
+    R_fit = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])  # x=-x, y=z, z=y
+    fit = Superquadric([0.0546, 0.0126, 0.0941], [1.52, 1.84], R_fit, [0, 0, 0])
+    assert mcd_mm2(fit, gt) < 10.0
+    assert mre_deg(fit, gt, near_equivalent=False) > 60.0
+    assert mre_deg(fit, gt) < 5.0
+    assert mre_deg(gt, fit) < 5.0
+    # the same relabelling of a surface it does not fit (a square section turned round) is
+    # still a rotation error
+    cyl = Superquadric([0.05, 0.03, 0.02], [0.1, 1.0], np.eye(3), [0, 0, 0])
+    other = Superquadric([0.05, 0.02, 0.03], [0.1, 1.0], R_fit, [0, 0, 0])
+    assert mre_deg(other, cyl) > 45.0
+
+
+def test_rhombus_section_fitted_as_a_turned_square_has_no_rotation_error() -> None:
+    # a cross-section near a rhombus (ε2 = 1.76) and a rounded square (ε2 = 0.34) turned 45°
+    # about z are nearly the same surface (`rgbsq eval fit`, an unseen isolated object)
+    gt = Superquadric([0.0192, 0.0221, 0.0134], [0.78, 1.76], np.eye(3), [0, 0, 0])
+    turned = Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    fit = Superquadric([0.0165, 0.0168, 0.0129], [0.76, 0.34], turned, [0, 0, 0])
+    assert mcd_mm2(fit, gt) < 10.0
+    assert mre_deg(fit, gt, near_equivalent=False) > 30.0
+    assert mre_deg(fit, gt) < 5.0
+    # a box is no rhombus: the same turn stays a 45° error
+    box = Superquadric([0.03, 0.02, 0.01], [0.2, 0.2], np.eye(3), [0, 0, 0])
+    assert mre_deg(box.replace(rotation=turned), box) == pytest.approx(45.0, abs=1e-6)

@@ -16,9 +16,10 @@
   Using both groups keeps the metric symmetric in its arguments.
 
   Before that, each SQ is expanded into its near-equivalent parametrisations
-  (:func:`rgbsq.sq.symmetry.near_equivalent_parametrisations`: cyclic axis permutations with
-  ε1 ↔ ε2 that describe the same surface within 3 % of the size) and the minimum over the pairs
-  is taken (``near_equivalent=False`` disables this).
+  (:func:`rgbsq.sq.symmetry.near_equivalent_parametrisations`: the cyclic axis permutations and
+  45° turns about an axis, with semi-axes and exponents refitted to the SQ's surface, that
+  describe the same surface within 3 % of the size) and the minimum over the pairs is taken
+  (``near_equivalent=False`` disables this).
 """
 
 from __future__ import annotations

@@ -130,22 +130,99 @@ EQUIV_RTOL = 0.03
 def near_equivalent_parametrisations(
     sq: Superquadric, rtol: float = EQUIV_RTOL, n_check: int = 400
 ) -> list[Superquadric]:
-    """``sq`` plus its cyclic axis permutations (ε1 ↔ ε2 swapped, as EMS's similarity candidates)
-    that describe nearly the same surface: RMS radial distance of each surface's samples to the
-    other ≤ ``rtol`` × mean semi-axis. Exact when ε1 = ε2; used so that mRE does not report
-    ~90° for two nearly identical near-ellipsoidal surfaces labelled with different axes."""
+    """``sq`` plus its relabellings that describe nearly the same surface: RMS radial distance
+    of each surface's samples to the other ≤ ``rtol`` × mean semi-axis.
+
+    Relabellings (:func:`_relabellings`): the two cyclic axis permutations (ε1 ↔ ε2 swapped,
+    EMS's similarity candidates; exact when ε1 = ε2) and each of the three labellings turned
+    45° about its own z (a cross-section near a rhombus, ε2 near 2, is a square, ε2 near 0,
+    turned by 45°: ε2 → 2 − ε2, semi-axes the surface's extents in the turned frame). Each
+    takes the semi-axes and exponents that best fit ``sq``'s surface (least squares, exponents
+    within ``SHAPE_BOUNDS``). Used so that mRE does not report 45°, 90° or 120° for two nearly
+    identical surfaces labelled differently."""
     out = [sq]
     ref = sq.sample_surface(n_check)
     tol = rtol * float(np.mean(sq.scales))
-    for order in ((1, 2, 0), (2, 0, 1)):
-        P = _perm_rotation(order)
-        cand = sq.replace(
-            scales=np.asarray(sq.scales)[list(order)],
-            shapes=np.asarray(sq.shapes)[::-1],
-            rotation=sq.rotation @ P,
-        )
-        d1 = np.sqrt(np.mean(cand.radial_distance(ref) ** 2))
-        d2 = np.sqrt(np.mean(sq.radial_distance(cand.sample_surface(n_check)) ** 2))
-        if max(d1, d2) <= tol:
+    for start in _relabellings(sq, ref):
+        if _rms(start, ref) > _SCREEN * tol:  # too far to be refitted onto the surface
+            continue
+        cand = _refit(start, ref[:: max(1, len(ref) // _REFIT_POINTS)])
+        d1 = _rms(cand, ref)
+        if d1 > tol:
+            continue
+        if _rms(sq, cand.sample_surface(n_check)) <= tol:
             out.append(cand)
     return out
+
+
+#: a relabelling is refitted only when its starting guess is within this many tolerances of the
+#: surface (on 300 SQs of ``rgbsq eval fit`` no accepted one started beyond 2.4)
+_SCREEN = 4.0
+_REFIT_POINTS = 150
+
+
+def _rms(sq: Superquadric, points: np.ndarray) -> float:
+    """RMS radial distance [m] of ``points`` (N, 3) to ``sq``'s surface."""
+    return float(np.sqrt(np.mean(sq.radial_distance(points) ** 2)))
+
+
+#: exponent range of the relabelled parametrisations (the fitters' range)
+SHAPE_BOUNDS = (0.1, 2.0)
+_RZ45 = np.array(
+    [[np.sqrt(0.5), -np.sqrt(0.5), 0.0], [np.sqrt(0.5), np.sqrt(0.5), 0.0], [0.0, 0.0, 1.0]]
+)
+
+
+def _relabellings(sq: Superquadric, surface: np.ndarray) -> list[Superquadric]:
+    """Starting guesses of the other labellings of ``sq``'s surface (samples ``surface`` (N, 3)
+    [m], parent frame): its cyclic permutations, each of the three labellings turned 45° about
+    its z, and the cyclic permutations of ``sq`` turned (a near-rhombus section whose square
+    is the section of another axis)."""
+    turned = _turned_45(sq, surface)
+    cyclic = _cyclic(sq)
+    return [*cyclic, turned, *(_turned_45(c, surface) for c in cyclic), *_cyclic(turned)]
+
+
+def _cyclic(sq: Superquadric) -> list[Superquadric]:
+    """The two cyclic axis permutations of ``sq`` (semi-axes moved, ε1 ↔ ε2)."""
+    lo, hi = SHAPE_BOUNDS
+    return [
+        sq.replace(
+            scales=np.asarray(sq.scales)[list(order)],
+            shapes=np.clip(np.asarray(sq.shapes)[::-1], lo, hi),
+            rotation=sq.rotation @ _perm_rotation(order),
+        )
+        for order in ((1, 2, 0), (2, 0, 1))
+    ]
+
+
+def _turned_45(sq: Superquadric, surface: np.ndarray) -> Superquadric:
+    """``sq``'s frame turned 45° about its z: ε2 → 2 − ε2, semi-axes = the extents of
+    ``surface`` (N, 3) [m] in the turned frame."""
+    lo, hi = SHAPE_BOUNDS
+    R = sq.rotation @ _RZ45
+    extent = np.abs((surface - sq.translation) @ R).max(axis=0)
+    e1, e2 = sq.shapes
+    return sq.replace(
+        scales=np.maximum(extent, 1e-4), shapes=np.clip([e1, 2.0 - e2], lo, hi), rotation=R
+    )
+
+
+def _refit(cand: Superquadric, surface: np.ndarray) -> Superquadric:
+    """``cand`` with the semi-axes and exponents (pose kept) whose surface passes closest to
+    the points ``surface`` (N, 3) [m] (least squares on the radial distance)."""
+    from scipy.optimize import least_squares
+
+    lo, hi = SHAPE_BOUNDS
+    x0 = np.r_[np.log(cand.scales), cand.shapes]
+
+    def make(x: np.ndarray) -> Superquadric:
+        return cand.replace(scales=np.exp(x[:3]), shapes=x[3:])
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return make(x).radial_distance(surface)
+
+    bounds = (np.r_[x0[:3] - 1.0, lo, lo], np.r_[x0[:3] + 1.0, hi, hi])
+    fit = least_squares(residual, x0, bounds=bounds, max_nfev=25, x_scale=0.2)
+    better = np.sum(fit.fun**2) < np.sum(residual(x0) ** 2)
+    return make(fit.x) if better else cand

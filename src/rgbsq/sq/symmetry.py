@@ -134,9 +134,10 @@ def near_equivalent_parametrisations(
     of each surface's samples to the other ≤ ``rtol`` × mean semi-axis.
 
     Relabellings (:func:`_relabellings`): the two cyclic axis permutations (ε1 ↔ ε2 swapped,
-    EMS's similarity candidates; exact when ε1 = ε2) and each of the three labellings turned
+    EMS's similarity candidates; exact when ε1 = ε2), each of the three labellings turned
     45° about its own z (a cross-section near a rhombus, ε2 near 2, is a square, ε2 near 0,
-    turned by 45°: ε2 → 2 − ε2, semi-axes the surface's extents in the turned frame). Each
+    turned by 45°: ε2 → 2 − ε2, semi-axes the surface's extents in the turned frame), and the
+    cyclic permutations of ``sq`` turned. Each
     takes the semi-axes and exponents that best fit ``sq``'s surface (least squares, exponents
     within ``SHAPE_BOUNDS``). Used so that mRE does not report 45°, 90° or 120° for two nearly
     identical surfaces labelled differently."""

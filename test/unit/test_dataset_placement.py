@@ -35,16 +35,6 @@ def _surface(sq: Superquadric, n: int = 1200) -> np.ndarray:
     return sq.to_parent(sample_surface_local(sq.scales, sq.shapes, n))
 
 
-def _inside_share(sqs, k) -> float:
-    """Share of object k's surface samples inside any other object (F - 1 < 0)."""
-    pts = _surface(sqs[k])
-    inside = np.zeros(len(pts), dtype=bool)
-    for j, other in enumerate(sqs):
-        if j != k:
-            inside |= other.implicit(pts) < 0.0
-    return float(inside.mean())
-
-
 def _scenes(placement: str, n_scenes: int = 6, n_objects: int = 7):
     rng = np.random.default_rng(11)
     return [
@@ -56,15 +46,17 @@ def _scenes(placement: str, n_scenes: int = 6, n_objects: int = 7):
 def test_stacked_objects_overlap_nothing_and_rest_on_something():
     for objects in _scenes("stacked"):
         sqs = _sqs(objects)
+        shares = ds.surface_inside_shares(sqs, 1200)
         for k, sq in enumerate(sqs):
-            assert _inside_share(sqs, k) < 0.005
+            assert shares[k] < 0.005
             low = _surface(sq)[:, 2].min()
             assert low > -1e-3  # nothing below the floor
             if low < 2e-3:
                 continue  # on the floor
             # held by an object below: lowered by two stacking steps it would overlap one
             lowered = _sqs(objects, dz=(k, -2 * ds.STACK_STEP_M))
-            assert _inside_share(lowered, k) > 0.0, f"object {k} floats {low * 1e3:.1f} mm up"
+            sunk = ds.surface_inside_shares(lowered, 1200)[k]
+            assert sunk > 0.0, f"object {k} floats {low * 1e3:.1f} mm up"
 
 
 def test_overlapping_placement_interpenetrates_and_draws_the_same_poses():
@@ -76,7 +68,7 @@ def test_overlapping_placement_interpenetrates_and_draws_the_same_poses():
             assert np.allclose(a.T_world_sq[:3, :3], b.T_world_sq[:3, :3])
             assert np.allclose(a.T_world_sq[:2, 3], b.T_world_sq[:2, 3])
         sqs = _sqs(b_scene)
-        shares += [_inside_share(sqs, k) for k in range(len(sqs))]
+        shares += ds.surface_inside_shares(sqs).tolist()
     assert max(shares) > 0.1  # the old placement lets objects sink into each other
 
 

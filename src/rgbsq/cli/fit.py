@@ -12,10 +12,9 @@ DEFAULT_DATASET = "runs/fit_dataset"
 DEFAULT_RUN = "runs/fit_train"
 PLACEMENT_ARG = {
     "default": "stacked",
-    "choices": ("stacked", "overlapping"),
-    "help": "synth clutter: objects lowered onto the floor or each other without overlapping "
-    "(default), or placed ignoring each other so they interpenetrate (the data of the "
-    "committed checkpoints)",
+    "help": "synth clutter: 'stacked' (default), objects lowered onto the floor or each other "
+    "without overlapping, or 'overlapping', placed ignoring each other so they interpenetrate "
+    "(the data of the committed checkpoints)",
 }
 
 

@@ -29,6 +29,9 @@ import numpy as np
 
 from rgbsq.errors import ConfigError, MissingResourceError
 
+#: how a synthetic scene's clutter is placed (:func:`rgbsq.fitting.dataset_synth.random_scene`)
+PLACEMENTS = ("stacked", "overlapping")
+
 ARRAY_KEYS = (
     "points",
     "scales",
@@ -70,10 +73,8 @@ class DatasetConfig:
             raise ConfigError(f"source must be 'synth' or 'cell', got {self.source!r}")
         if not 0.0 < self.test_fraction < 1.0:
             raise ConfigError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
-        if self.placement not in ("stacked", "overlapping"):
-            raise ConfigError(
-                f"placement must be 'stacked' or 'overlapping', got {self.placement!r}"
-            )
+        if self.placement not in PLACEMENTS:
+            raise ConfigError(f"placement must be one of {PLACEMENTS}, got {self.placement!r}")
         if self.pairs_per_shard < 1 or self.n_points < 8:
             raise ConfigError("pairs_per_shard must be >= 1 and n_points >= 8")
 

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from rgbsq.errors import ConfigError
+from rgbsq.fitting.dataset import PLACEMENTS
 from rgbsq.sq.implicit import inside_outside
 from rgbsq.sq.sampling import sample_surface_local
 
@@ -118,8 +119,6 @@ class SceneObject:
     T_world_sq: np.ndarray  # (4, 4)
 
 
-#: how objects of a cluttered scene are placed (:func:`random_scene`)
-PLACEMENTS = ("stacked", "overlapping")
 #: vertical step of the stacking search [m]: a stacked object rests within this of what holds it
 STACK_STEP_M = 0.002
 _STACK_RANGE_M = 0.6  # highest lift searched above the floor contact [m]
@@ -156,18 +155,32 @@ def random_scene(
     for oid in rng.choice(ids, size=n_objects, replace=True):
         obj = catalogue[int(oid)]
         R = Rotation.random(random_state=rng).as_matrix()
-        v, _ = sq_mesh(obj.scales, obj.shapes, 12)
-        low = (v @ R.T)[:, 2].min()
         half = np.array(BIN_INNER) / 2 - 0.03
         lift = rng.uniform(0.0, 0.04) if n_objects > 1 else 0.0
-        t = np.r_[rng.uniform(-half, half), -low + lift]
+        t = np.r_[rng.uniform(-half, half), 0.0]
         if placement == "stacked":
             samples = _Samples.of(obj, R)
             t[2] = _resting_height(samples, t[:2], placed)
             placed.append(samples.moved(t))
+        else:
+            t[2] = lift - (sq_mesh(obj.scales, obj.shapes, 12)[0] @ R.T)[:, 2].min()
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, t
         out.append(SceneObject(obj.object_id, obj.scales, obj.shapes, T))
+    return out
+
+
+def surface_inside_shares(sqs: list, n_samples: int = 800) -> np.ndarray:
+    """Per SQ of ``sqs`` (:class:`rgbsq.sq.Superquadric`, one frame): the share of ``n_samples``
+    near-uniform samples of its surface that lie inside any of the others (F − 1 < 0), (n,)."""
+    out = np.zeros(len(sqs))
+    for k, sq in enumerate(sqs):
+        pts = sq.to_parent(sample_surface_local(sq.scales, sq.shapes, n_samples))
+        inside = np.zeros(len(pts), dtype=bool)
+        for j, other in enumerate(sqs):
+            if j != k:
+                inside |= other.implicit(pts) < 0.0
+        out[k] = inside.mean()
     return out
 
 

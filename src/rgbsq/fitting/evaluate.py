@@ -10,7 +10,9 @@ noise of ``noise_mm`` (1 mm, seeded) is added to every cloud. Pairs of one scene
 fitted together (one batched network call per view, as the ROS node will).
 
 Metrics per method and split (:mod:`rgbsq.metrics`): mean mRE [deg] (symmetry-aware), mTE [mm],
-mCD [mm^2] (2000-point Chamfer), ``n`` fitted pairs and ``n_failed``. ``optim_only`` is costly
+mCD [mm^2] (2000-point Chamfer), ``n`` fitted pairs and ``n_failed``, also for the ``isolated``
+and ``clutter`` pairs alone; ``clutter_overlap`` says per split how far the clutter pairs' true
+SQs overlap (:func:`clutter_overlap`). ``optim_only`` is costly
 (seconds per instance on this CPU) and is run on the first ``max_optim`` pairs of each split
 only (spread evenly, :func:`subset_index`); its ``n`` says how many, and ``optim_subset``
 gives every method on those same pairs.
@@ -144,11 +146,51 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
         errs, ms = evaluate_method(method, data, checkpoint_dir, max_pairs=cap, threads=1)
     except MissingResourceError as exc:
         return (method, split), {"missing": str(exc)}
+    index = subset_index(len(data), cap) if cap is not None else np.arange(len(data))
+    clutter = data.clutter[index].astype(bool)
     sub = errs if cap is not None else errs[subset_index(len(data), max_optim)]
     return (method, split), {
-        "all": {**summarise(errs), "fit_ms_per_instance": round(ms, 1)},
+        "all": {
+            **summarise(errs),
+            "fit_ms_per_instance": round(ms, 1),
+            "isolated": summarise(errs[~clutter]),
+            "clutter": summarise(errs[clutter]),
+        },
         # every method on the pairs optim_only was run on
         "subset": summarise(sub),
+    }
+
+
+def clutter_overlap(data: PairArrays) -> dict:
+    """How far the clutter pairs' true SQs sink into each other: per clutter pair, the share of
+    its surface inside the SQ of another pair of the same view
+    (:func:`rgbsq.fitting.dataset_synth.surface_inside_shares`; objects no pair shows are not
+    counted); ``pairs``, the mean share and the fraction of pairs above 10 % and 30 %."""
+    from rgbsq.fitting.dataset_synth import surface_inside_shares
+    from rgbsq.sq import Superquadric
+
+    shares = []
+    for g in _groups(data):
+        if len(g) < 2 or not data.clutter[g[0]]:
+            continue
+        sqs = [
+            Superquadric(
+                scales=data.scales[i].astype(float),
+                shapes=data.shapes[i].astype(float),
+                rotation=data.rotation[i].astype(float),
+                translation=data.translation[i].astype(float),
+            )
+            for i in g
+        ]
+        shares.extend(surface_inside_shares(sqs).tolist())
+    v = np.asarray(shares)
+    if not len(v):
+        return {"pairs": 0, "mean_inside": None, "over_10pct": None, "over_30pct": None}
+    return {
+        "pairs": len(v),
+        "mean_inside": round(float(v.mean()), 4),
+        "over_10pct": round(float(np.mean(v > 0.1)), 4),
+        "over_30pct": round(float(np.mean(v > 0.3)), 4),
     }
 
 
@@ -236,6 +278,7 @@ def run_eval(
     out["n_pairs"] = {k: len(v) for k, v in sets.items()}
     out["noise_mm"] = NOISE_MM
     out["placement"] = placement
+    out["clutter_overlap"] = {k: clutter_overlap(v) for k, v in sets.items()}
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if png:
         _png(out, Path(png))

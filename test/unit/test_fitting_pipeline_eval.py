@@ -40,3 +40,28 @@ def test_subset_index_spreads_over_the_split():
     assert len(idx) == 50 and idx[0] == 0 and idx[-1] == 499
     assert np.all(np.diff(idx) >= 9)
     assert len(subset_index(10, 50)) == 10
+
+
+def test_clutter_overlap_counts_pairs_sunk_into_each_other():
+    from rgbsq.fitting.evaluate import clutter_overlap
+
+    # one clutter view: two 4 cm spheres 2 cm apart (each about a third inside the other) and
+    # a third far away; then an isolated view, which is not counted
+    centres = np.array([[0.0, 0.0, 0.6], [0.02, 0.0, 0.6], [0.3, 0.0, 0.6], [0.0, 0.0, 0.6]])
+    n = len(centres)
+    data = PairArrays(
+        points=np.zeros((n, 4, 3)),
+        scales=np.full((n, 3), 0.02),
+        shapes=np.ones((n, 2)),
+        rotation=np.repeat(np.eye(3)[None], n, axis=0),
+        translation=centres,
+        object_id=np.arange(n),
+        n_raw=np.full(n, 4),
+        clutter=np.array([True, True, True, False]),
+        scene=np.array([0, 0, 0, 1]),
+        view=np.zeros(n, dtype=int),
+    )
+    out = clutter_overlap(data)
+    assert out["pairs"] == 3
+    assert out["over_10pct"] == round(2 / 3, 4) and out["over_30pct"] == 0.0
+    assert 0.1 < out["mean_inside"] < 0.3

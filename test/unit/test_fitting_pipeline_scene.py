@@ -119,3 +119,27 @@ def test_view_frame_points_z_at_cloud():
     local = (pts - vp) @ T[:3, :3]
     c = local.mean(0)
     assert np.allclose(c[:2], 0, atol=1e-9) and c[2] > 0
+
+
+def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(model_dir, monkeypatch):
+    from rgbsq.fitting import preprocess
+
+    _, clouds, _, _ = _scene()
+    k, pts = max(clouds.items(), key=lambda kv: len(kv[1]))
+    assert len(pts) > 1500
+    seen: list[int] = []
+    plane_fit = preprocess.remove_support_plane
+
+    def recording(points, *args, **kwargs):
+        seen.append(len(points))
+        return plane_fit(points, *args, **kwargs)
+
+    monkeypatch.setattr(preprocess, "remove_support_plane", recording)
+    for cap in (1024, 0):
+        cfg = FitterConfig(method="no_post", checkpoint_dir=str(model_dir), max_raw_points=cap)
+        out = SceneFitter(cfg).fit_instances([(k, pts, None)])
+        assert out[0].error is None and out[0].n_points == len(pts)  # the raw count is reported
+    assert seen == [1024, len(pts)]
+    for bad in (-1, 100):
+        with pytest.raises(ConfigError, match="max_raw_points"):
+            FitterConfig(max_raw_points=bad)

@@ -66,8 +66,18 @@ SLACK_GRAZING = 0.0
 OCCLUDER_RADIUS = 2.5  # an occluder point hides rays within this many of its spacings
 
 
+def point_logs(points_local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The shape-independent part of :func:`euclidean_residual` for points (..., 3):
+    log|coordinates| (..., 3) and the distance from the SQ centre r (...,) [m]."""
+    p = np.asarray(points_local, dtype=float)
+    return np.log(np.maximum(np.abs(p), 1e-12)), np.sqrt(np.einsum("...i,...i->...", p, p))
+
+
 def euclidean_residual(
-    points_local: np.ndarray, scales: np.ndarray, shapes: np.ndarray
+    points_local: np.ndarray | None,
+    scales: np.ndarray,
+    shapes: np.ndarray,
+    logs: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """First-order Euclidean distance (N,) [m] of points in the SQ frame, signed like the radial.
 
@@ -76,19 +86,18 @@ def euclidean_residual(
     norm. The plain radial distance inflates errors of points on flat faces far from the axis
     (their ray meets the surface at a grazing angle) and so biases noisy partial fits towards
     fat SQs. Uses Euler's identity ∇F·p = (2/ε1) F, all in log space (same broadcasting as
-    :mod:`rgbsq.sq.implicit`).
+    :mod:`rgbsq.sq.implicit`). ``logs``: :func:`point_logs` of ``points_local`` when known (the
+    rows of a finite-difference batch that only change scales or exponents share them).
     """
-    p = np.asarray(points_local, dtype=float)
     a = np.asarray(scales, dtype=float)
     e = np.asarray(shapes, dtype=float)
     e1, e2 = e[..., 0], e[..., 1]
-    lax = np.log(np.maximum(np.abs(p), 1e-12))
+    lax, r = point_logs(points_local) if logs is None else logs
     lx = (2.0 / e2) * (lax[..., 0] - np.log(a[..., 0]))
     ly = (2.0 / e2) * (lax[..., 1] - np.log(a[..., 1]))
     lz = (2.0 / e1) * (lax[..., 2] - np.log(a[..., 2]))
     lxy = np.logaddexp(lx, ly)
     lf = np.logaddexp((e2 / e1) * lxy, lz)
-    r = np.sqrt(np.einsum("...i,...i->...", p, p))
     d_r = r * -np.expm1(-0.5 * e1 * lf)
     common = (e2 / e1 - 1.0) * lxy
     lg = np.stack([common + lx - lax[..., 0], common + ly - lax[..., 1], lz - lax[..., 2]], -1)
@@ -216,14 +225,26 @@ class _Problem:
         """
         scales, shapes, R, t = self.unpack(x, R0)
         sc, sh = scales[:, None, :], shapes[:, None, :]
-        local = np.matmul(self.pts[None, :, :] - t[:, None, :], R)
+        B = len(x)
         if EUCLIDEAN_CORRECTION and self.partial:
-            r_obs = euclidean_residual(local, sc, sh)
+            # rows that move no point (only scales / exponents differ from their base row)
+            # share the base row's point logs: computed once per distinct pose
+            own = np.arange(B)
+            if base is not None:
+                same = np.all(x[:, 5:] == x[base, 5:], axis=1)
+                if np.ndim(R0) == 3:
+                    same &= np.all(R0 == R0[base], axis=(1, 2))
+                own = np.where(same, base, own)
+            poses, idx = np.unique(own, return_inverse=True)
+            local = np.matmul(self.pts[None, :, :] - t[poses, None, :], R[poses])
+            lax, r = point_logs(local)
+            r_obs = euclidean_residual(None, sc, sh, logs=(lax[idx], r[idx]))
         else:
+            local = np.matmul(self.pts[None, :, :] - t[:, None, :], R)
             r_obs = radial_distance(local, sc, sh)
         grid_local, grid_n = self.grid.points_and_normals(scales, shapes)  # (B, K, 3) each
         grid = np.matmul(grid_local, R.transpose(0, 2, 1)) + t[:, None, :]
-        B, K = grid.shape[:2]
+        K = grid.shape[1]
         fresh = np.arange(B) if base is None else np.flatnonzero(base == np.arange(B))
         d_f, j_f = self.tree.query(grid[fresh].reshape(-1, 3), k=1)
         occluded = None

@@ -64,6 +64,11 @@ class FitterConfig:
     checkpoint_dir: str | None = None
     min_points: int = 50
     max_extent: float = 1.0
+    # a larger raw cloud is first thinned to this many points (seeded random choice): the
+    # network sees 256 FPS points and the refinement 512, while the plane fit, the outlier
+    # removal and the FPS cost grow with the raw count (10 000-30 000 points per object at
+    # 640 x 480); 0 keeps every point
+    max_raw_points: int = 4000
     remove_support_plane: bool = True
     icp_max_distance: tuple[float, float] = (0.003, 0.02)  # [m] clamp of 0.25 * cloud size
     icp_samples: int = 500
@@ -98,6 +103,11 @@ class FitterConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.max_raw_points < 0 or 0 < self.max_raw_points < 2 * self.refine_points:
+            raise ConfigError(
+                f"max_raw_points must be 0 (keep all) or >= 2 * refine_points "
+                f"({2 * self.refine_points}), got {self.max_raw_points}"
+            )
 
 
 @dataclass(frozen=True)
@@ -164,6 +174,9 @@ class SceneFitter:
             import open3d as o3d
 
             p = pre.validate_cloud(points, cfg.min_points, cfg.max_extent, allow_non_finite=True)
+            if 0 < cfg.max_raw_points < len(p):
+                rng = np.random.default_rng(cfg.seed)
+                p = p[np.sort(rng.choice(len(p), cfg.max_raw_points, replace=False))]
             if cfg.remove_support_plane:
                 p = pre.remove_support_plane(p, up)
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from rgbsq.fitting import dataset_synth as ds
-from rgbsq.fitting.hypotheses import network_hypotheses
+from rgbsq.fitting.hypotheses import RELABEL_SHAPE_SEEDS, network_hypotheses, relabellings
 from rgbsq.fitting.optim_fitter import _Problem, euclidean_residual, fit_superquadric
 from rgbsq.fitting.preprocess import farthest_point_sample
 from rgbsq.metrics import sq_errors
@@ -94,11 +95,12 @@ def test_euclidean_residual_is_radial_times_cosine_and_exact_on_spheres() -> Non
     assert abs(euclidean_residual(q, *box)[0] - 0.001) < 2e-4 < radial_distance(q, *box)[0] - 0.001
 
 
-def test_hypotheses_are_the_axis_assignments_and_a_quarter_turn() -> None:
+def test_hypotheses_are_the_axis_assignments_a_quarter_turn_and_the_relabellings() -> None:
     gt = Superquadric((0.05, 0.03, 0.02), (0.3, 0.6), np.eye(3), (0.0, 0.0, 0.6))
     extra = Superquadric((0.01, 0.01, 0.01), (1.0, 1.0), np.eye(3), (0.0, 0.0, 0.5))
     hyps = network_hypotheses(gt, extra=[extra])
-    assert len(hyps) == 8 and hyps[0].allclose(gt) and hyps[-1] is extra
+    assert len(hyps) == 14 and hyps[0].allclose(gt) and hyps[-1] is extra
+    assert all(h.allclose(r) for h, r in zip(hyps[7:13], relabellings(gt), strict=True))
     rots = np.stack([h.rotation for h in hyps[:7]])
     assert np.allclose(np.linalg.det(rots), 1.0)
     # the 6 axis assignments put the long axis (a1) along each camera axis twice
@@ -121,6 +123,52 @@ def test_hypotheses_recover_a_start_with_swapped_axes() -> None:
     e = sq_errors(multi.superquadric, gt)
     assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
     assert single.mre_deg > 10.0 and single.mte_mm > 5.0  # that start alone stays wrong
+
+
+def test_relabellings_describe_the_same_extents_with_another_axis_as_z() -> None:
+    rng = np.random.default_rng(3)
+    R = Rotation.random(random_state=3).as_matrix()
+    sq = Superquadric((0.08, 0.03, 0.02), (0.4, 0.4), R, (0.01, -0.02, 0.6))
+    hyps = relabellings(sq)
+    assert len(hyps) == 2 * (1 + len(RELABEL_SHAPE_SEEDS))
+    swapped = hyps[:: 1 + len(RELABEL_SHAPE_SEEDS)]
+    pts = sq.translation + rng.normal(size=(500, 3)) * 0.05  # on, inside and outside
+    for h in swapped:
+        assert np.isclose(np.linalg.det(h.rotation), 1.0)
+        assert not np.allclose(h.rotation[:, 2], sq.rotation[:, 2])  # another axis is z
+        # ε1 = ε2: the relabelling is the same SQ, exactly
+        assert np.allclose(h.radial_distance(pts), sq.radial_distance(pts), atol=1e-9)
+    # the seeds replace the exponents of the relabelled SQ only
+    seeded = [h for h in hyps if not any(h is s for s in swapped)]
+    assert {tuple(h.shapes) for h in seeded} == set(RELABEL_SHAPE_SEEDS)
+    # exponents differ: the swap is no longer the same surface, but keeps the extents
+    general = sq.replace(shapes=np.array([0.15, 1.0]))
+    for h in relabellings(general)[:: 1 + len(RELABEL_SHAPE_SEEDS)]:
+        assert np.allclose(h.shapes, [1.0, 0.15])
+        extents = h.rotation @ np.diag(h.scales**2) @ h.rotation.T  # labelling-free
+        assert np.allclose(extents, general.rotation @ np.diag(general.scales**2) @ R.T)
+
+
+def test_relabelled_hypotheses_recover_a_prism_labelled_along_its_long_axis() -> None:
+    # a flat-ended elliptic prism (long in x, round in x-y, flat along z): with the long axis
+    # labelled z no turn of the same parameters reaches it (its ε1 and ε2 profiles differ)
+    scales, shapes = (0.08, 0.03, 0.025), (0.15, 1.0)
+    clouds, gts = _render([_object(scales, shapes, seed=2)], seed=2)
+    gt, cloud = gts[0], farthest_point_sample(clouds[0], 256)
+    wrong = gt.replace(
+        rotation=gt.rotation[:, [1, 2, 0]],
+        scales=gt.scales[[1, 2, 0]],
+        shapes=np.array([0.7, 0.25]),  # a long rounded box, what such a fit converges to
+    )
+    kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002, n_polish=3)
+    kw.update(polish_iterations=10, polish_rtol=3e-4)
+    hyps = network_hypotheses(wrong)
+    without = fit_superquadric(cloud, inits=hyps[:7], **kw).superquadric
+    with_relabelled = fit_superquadric(cloud, inits=hyps, **kw).superquadric
+    e = sq_errors(with_relabelled, gt)
+    assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
+    e0 = sq_errors(without, gt)
+    assert e0.mre_deg > 20.0 or e0.mcd_mm2 > 5.0 * e.mcd_mm2, (e0, e)
 
 
 def _three_starts() -> tuple[_Problem, np.ndarray, np.ndarray]:
@@ -154,3 +202,28 @@ def test_batched_levenberg_marquardt_stops_converged_starts_early() -> None:
     assert n_early < 0.8 * n_all
     assert np.all(c_early <= 1.05 * c_all)
     assert np.allclose(c_early, prob.robust_cost(prob.residuals_batch(x, R0, x0)))
+
+
+def test_finite_difference_rows_sharing_point_logs_match_rows_evaluated_alone() -> None:
+    # partial problem (the Euclidean residual): rows 1-5 of each start change only scales and
+    # exponents and reuse their base row's point logs; every row must equal its own evaluation
+    rng = np.random.default_rng(4)
+    gt = Superquadric(
+        (0.05, 0.03, 0.02),
+        (0.4, 0.9),
+        Rotation.random(random_state=4).as_matrix(),
+        (0.01, 0.0, 0.6),
+    )
+    prob = _Problem(gt.sample_surface(300, rng=rng), np.zeros(3), True, 0.002)
+    prob.scale_bounds = (1e-3, 1.0)
+    x0 = np.r_[np.log(gt.scales), gt.shapes, 0.0, 0.0, 0.0, gt.translation]
+    starts = np.stack([x0, x0 + 0.01 * rng.normal(size=11)])
+    P = starts.shape[1]
+    xs = (starts[:, None, :] + 1e-6 * np.vstack([np.zeros((1, P)), np.eye(P)])).reshape(-1, P)
+    R0 = np.repeat(gt.rotation[None], len(xs), axis=0)
+    base = np.repeat(np.arange(2) * (P + 1), P + 1)
+    batched = prob.residuals_batch(xs, R0, xs, base=base)
+    n_obs = len(prob.pts)  # the coverage part reuses neighbours by design: compare the rest
+    for i in range(len(xs)):
+        alone = prob.residuals_batch(xs[i : i + 1], R0[i : i + 1], xs[i : i + 1])[0]
+        assert np.array_equal(batched[i, :n_obs], alone[:n_obs]), i

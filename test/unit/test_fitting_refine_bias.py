@@ -99,14 +99,16 @@ def test_hypotheses_are_the_axis_assignments_a_quarter_turn_and_the_relabellings
     gt = Superquadric((0.05, 0.03, 0.02), (0.3, 0.6), np.eye(3), (0.0, 0.0, 0.6))
     extra = Superquadric((0.01, 0.01, 0.01), (1.0, 1.0), np.eye(3), (0.0, 0.0, 0.5))
     hyps = network_hypotheses(gt, extra=[extra])
-    assert len(hyps) == 14 and hyps[0].allclose(gt) and hyps[-1] is extra
-    assert all(h.allclose(r) for h, r in zip(hyps[7:13], relabellings(gt), strict=True))
-    rots = np.stack([h.rotation for h in hyps[:7]])
+    assert len(hyps) == 12 and hyps[0].allclose(gt) and hyps[-1] is extra
+    assert all(h.allclose(r) for h, r in zip(hyps[5:11], relabellings(gt), strict=True))
+    rots = np.stack([h.rotation for h in hyps[:5]])
     assert np.allclose(np.linalg.det(rots), 1.0)
-    # the 6 axis assignments put the long axis (a1) along each camera axis twice
-    long_axis = np.abs(rots[:6, :, 0]).argmax(axis=1)
-    assert sorted(long_axis.tolist()) == [0, 0, 1, 1, 2, 2]
-    assert np.allclose(np.abs(rots[6] @ np.eye(3)[:, 0]), [0, 1, 0])  # 90° about the view z
+    # the identity and the 3 axis exchanges: each exchange moves exactly two axes
+    moved = [int((np.abs(np.diag(R)) < 0.5).sum()) for R in rots[:4]]
+    assert moved == [0, 2, 2, 2]
+    long_axis = np.abs(rots[:4, :, 0]).argmax(axis=1)  # a1 along x, x, y, z
+    assert sorted(long_axis.tolist()) == [0, 0, 1, 2]
+    assert np.allclose(np.abs(rots[4] @ np.eye(3)[:, 0]), [0, 1, 0])  # 90° about the view z
 
 
 def test_hypotheses_recover_a_start_with_swapped_axes() -> None:
@@ -163,7 +165,7 @@ def test_relabelled_hypotheses_recover_a_prism_labelled_along_its_long_axis() ->
     kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002, n_polish=3)
     kw.update(polish_iterations=10, polish_rtol=3e-4)
     hyps = network_hypotheses(wrong)
-    without = fit_superquadric(cloud, inits=hyps[:7], **kw).superquadric
+    without = fit_superquadric(cloud, inits=hyps[:5], **kw).superquadric
     with_relabelled = fit_superquadric(cloud, inits=hyps, **kw).superquadric
     e = sq_errors(with_relabelled, gt)
     assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e

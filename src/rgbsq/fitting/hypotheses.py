@@ -16,9 +16,11 @@ minimum that no turn of the same parameters leaves.
 Hypotheses:
 
 * the prediction itself;
-* its 5 other axis assignments ``R @ P`` (P a proper signed permutation, scales and exponents
-  kept on their axes): the SQ turned so that each of its axes points where another one did
-  (the 24 cube rotations modulo the SQ's own 180° symmetries leave exactly these 6);
+* its 3 axis exchanges ``R @ P`` (P a transposition of two axes, one sign flipped so that
+  det = +1; scales and exponents kept on their axes): the SQ turned so that two of its axes
+  trade directions. The 24 cube rotations modulo the SQ's own 180° symmetries leave 6
+  assignments; the 2 cyclic ones are left out: next to the relabellings below they won the
+  polish on 2 of 250 unseen views and changed no mean on 200 evaluation pairs, for ≈ 9 ms;
 * the prediction turned 90° about the viewing ray through its centre (near-box tops);
 * its 2 cyclic relabellings (the same extents in space, another axis called z) with the
   exponents swapped, an approximation exact for ε1 = ε2; and each of them with the
@@ -27,15 +29,14 @@ Hypotheses:
 * optionally extra SQs (e.g. the optimisation fitter's cheapest PCA starts).
 
 The relabelled hypotheses took the full method's unseen means (``rgbsq eval fit``, stacked set)
-from 8.1° / 4.69 mm / 105.8 mm² to 3.9° / 3.97 mm / 84.8 mm² (mRE / mTE / mCD); they win the
-polish on about 7 of 10 views. They cost ≈ 17 ms of refinement per instance
-(``rgbsq bench fit``, screening 15 instead of 9 hypotheses).
+from 8.1° / 4.69 mm / 105.8 mm² to 3.9° / 3.95 mm / 84.2 mm² (mRE / mTE / mCD); they win the
+polish on about 7 of 10 views. With the cyclic assignments dropped, 13 hypotheses are
+screened instead of 9 (``rgbsq bench fit``: ≈ 8 ms more refinement per instance).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from itertools import permutations
 
 import numpy as np
 import numpy.typing as npt
@@ -43,10 +44,10 @@ import numpy.typing as npt
 from rgbsq.sq import Superquadric
 
 
-def _axis_permutations() -> list[np.ndarray]:
-    """The 6 proper permutation matrices (3, 3) (one sign fixed so det = +1), identity first."""
+def _axis_exchanges() -> list[np.ndarray]:
+    """The identity and the 3 axis transpositions (3, 3), one sign fixed so that det = +1."""
     out = []
-    for order in permutations(range(3)):
+    for order in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (2, 1, 0)):
         P = np.eye(3)[:, list(order)]
         if np.linalg.det(P) < 0:
             P[:, 2] *= -1.0
@@ -54,7 +55,7 @@ def _axis_permutations() -> list[np.ndarray]:
     return out
 
 
-_PERMS = _axis_permutations()
+_PERMS = _axis_exchanges()
 
 
 # (ε1, ε2) tried on each relabelling besides the swapped exponents
@@ -87,7 +88,7 @@ def network_hypotheses(
     viewpoint: npt.ArrayLike = (0.0, 0.0, 0.0),
     extra: Sequence[Superquadric] = (),
 ) -> list[Superquadric]:
-    """Hypotheses (13 + len(extra)) around ``sq`` (same frame as ``viewpoint`` (3,) [m]).
+    """Hypotheses (11 + len(extra)) around ``sq`` (same frame as ``viewpoint`` (3,) [m]).
 
     The first is ``sq`` itself; see the module docstring for the others.
     """

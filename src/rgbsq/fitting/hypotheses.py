@@ -55,7 +55,7 @@ def _axis_exchanges() -> list[np.ndarray]:
     return out
 
 
-_PERMS = _axis_exchanges()
+_EXCHANGES = _axis_exchanges()
 
 
 # (ε1, ε2) tried on each relabelling besides the swapped exponents
@@ -93,7 +93,7 @@ def network_hypotheses(
     The first is ``sq`` itself; see the module docstring for the others.
     """
     R, t = sq.rotation, sq.translation
-    out = [sq.replace(rotation=R @ P) for P in _PERMS]
+    out = [sq.replace(rotation=R @ P) for P in _EXCHANGES]
     ray = t - np.asarray(viewpoint, dtype=float)
     if np.linalg.norm(ray) > 1e-9:
         out.append(sq.replace(rotation=_turn_about(ray, np.pi / 2) @ R))

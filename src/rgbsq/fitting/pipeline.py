@@ -66,9 +66,10 @@ class FitterConfig:
     max_extent: float = 1.0
     # a larger raw cloud is first thinned to this many points (seeded random choice): the
     # network sees 256 FPS points and the refinement 512, while the plane fit, the outlier
-    # removal and the FPS cost grow with the raw count (10 000-30 000 points per object at
-    # 640 x 480); 0 keeps every point
-    max_raw_points: int = 4000
+    # removal (46 ms at 20 000 points) and the FPS grow with the raw count (up to 30 000 points
+    # per object at 640 x 480). 4 000 was cheaper still but fitted the cell's first frames
+    # worse (mean mTE +0.6 mm, mCD +40 mm² on 89 objects); 0 keeps every point
+    max_raw_points: int = 8000
     remove_support_plane: bool = True
     icp_max_distance: tuple[float, float] = (0.003, 0.02)  # [m] clamp of 0.25 * cloud size
     icp_samples: int = 500

@@ -45,7 +45,7 @@ def test_subset_index_spreads_over_the_split():
 def test_clutter_overlap_counts_pairs_sunk_into_each_other():
     from rgbsq.fitting.evaluate import clutter_overlap
 
-    # one clutter view: two 4 cm spheres 2 cm apart (each about a third inside the other) and
+    # one clutter view: two 4 cm spheres 2 cm apart (each a quarter inside the other) and
     # a third far away; then an isolated view, which is not counted
     centres = np.array([[0.0, 0.0, 0.6], [0.02, 0.0, 0.6], [0.3, 0.0, 0.6], [0.0, 0.0, 0.6]])
     n = len(centres)

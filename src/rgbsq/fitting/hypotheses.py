@@ -19,8 +19,8 @@ Hypotheses:
 * its 3 axis exchanges ``R @ P`` (P a transposition of two axes, one sign flipped so that
   det = +1; scales and exponents kept on their axes): the SQ turned so that two of its axes
   trade directions. The 24 cube rotations modulo the SQ's own 180° symmetries leave 6
-  assignments; the 2 cyclic ones are left out: next to the relabellings below they won the
-  polish on 2 of 250 unseen views and changed no mean on 200 evaluation pairs, for ≈ 9 ms;
+  assignments; the 2 cyclic ones are left out: next to the relabellings below they rarely
+  win the polish, and leaving them out made no ``rgbsq eval fit`` mean worse (below);
 * the prediction turned 90° about the viewing ray through its centre (near-box tops);
 * its 2 cyclic relabellings (the same extents in space, another axis called z) with the
   exponents swapped, an approximation exact for ε1 = ε2; and each of them with the
@@ -28,10 +28,10 @@ Hypotheses:
   the swapped pair is only a rough guess of the new labelling's exponents;
 * optionally extra SQs (e.g. the optimisation fitter's cheapest PCA starts).
 
-The relabelled hypotheses took the full method's unseen means (``rgbsq eval fit``, stacked set)
-from 8.1° / 4.69 mm / 105.8 mm² to 3.9° / 3.95 mm / 84.2 mm² (mRE / mTE / mCD); they win the
-polish on about 7 of 10 views. With the cyclic assignments dropped, 13 hypotheses are
-screened instead of 9 (``rgbsq bench fit``: ≈ 8 ms more refinement per instance).
+``rgbsq eval fit`` (stacked set), the full method's unseen means mRE / mTE / mCD: 8.1° /
+4.69 mm / 105.8 mm² with the 7 earlier hypotheses, 3.91 / 3.97 / 84.8 with the relabellings
+added, 3.86 / 3.95 / 84.2 with the cyclic assignments then left out (13 starts screened
+instead of 9). The model card has the per-pair analysis behind the change.
 """
 
 from __future__ import annotations

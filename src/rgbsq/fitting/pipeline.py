@@ -66,9 +66,9 @@ class FitterConfig:
     max_extent: float = 1.0
     # a larger raw cloud is first thinned to this many points (seeded random choice): the
     # network sees 256 FPS points and the refinement 512, while the plane fit, the outlier
-    # removal (46 ms at 20 000 points) and the FPS grow with the raw count (up to 30 000 points
-    # per object at 640 x 480). 4 000 was cheaper still but fitted the cell's first frames
-    # worse (mean mTE +0.6 mm, mCD +40 mm² on 89 objects); 0 keeps every point
+    # removal (46 ms at 20 000 points, timed by hand) and the FPS grow with the raw count (up
+    # to 30 000 points per object at 640 x 480). 4 000 was cheaper still but fitted the cell's
+    # first frames worse (model card, "bench fit"); 0 keeps every point
     max_raw_points: int = 8000
     remove_support_plane: bool = True
     icp_max_distance: tuple[float, float] = (0.003, 0.02)  # [m] clamp of 0.25 * cloud size
@@ -171,13 +171,13 @@ class SceneFitter:
         from rgbsq.fitting import preprocess as pre
 
         cfg = self.config
+        if 0 < cfg.max_raw_points < len(points):  # every path: see FitterConfig.max_raw_points
+            rng = np.random.default_rng(cfg.seed)
+            points = points[np.sort(rng.choice(len(points), cfg.max_raw_points, replace=False))]
         if not cfg.keep_largest_cluster and cfg.method != "no_pre":
             import open3d as o3d
 
             p = pre.validate_cloud(points, cfg.min_points, cfg.max_extent, allow_non_finite=True)
-            if 0 < cfg.max_raw_points < len(p):
-                rng = np.random.default_rng(cfg.seed)
-                p = p[np.sort(rng.choice(len(p), cfg.max_raw_points, replace=False))]
             if cfg.remove_support_plane:
                 p = pre.remove_support_plane(p, up)
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))

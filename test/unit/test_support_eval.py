@@ -10,7 +10,9 @@ from rgbsq.evaluation.support_eval import (
     SupportEvalOptions,
     changed_rows,
     run_support_eval,
+    scored_rows,
     summarise,
+    summarise_scored,
 )
 from rgbsq.grasping.support import rest_on_support
 from rgbsq.sq import Superquadric
@@ -68,6 +70,39 @@ def test_summary_means_and_counts_per_kind():
     }
 
 
+def test_scored_rows_cover_every_known_sq_changed_or_not():
+    truth = {7: _box(0.03), 8: _box(0.03, x=0.15)}
+    sunk = _box(0.015)
+    resting = _box(0.03, x=0.15)
+    stray = _box(0.03, x=-0.15)  # shows no true object: not scored
+    fits = [
+        (1, sunk, _top_cloud(truth[7])),
+        (2, resting, _top_cloud(resting)),
+        (3, stray, _top_cloud(stray)),
+    ]
+    supported = rest_on_support(fits, 0.0, CAMERA_ABOVE)
+    rows = scored_rows(fits, supported, {1: 7, 2: 8}, truth, {7: "box", 8: "other"})
+    assert [(r["instance"], r["object"]) for r in rows] == [(1, "box"), (2, "other")]
+    sunk_row, resting_row = rows
+    assert sunk_row["supported"]["mcd_mm2"] < sunk_row["fitted"]["mcd_mm2"]
+    assert resting_row["supported"] == resting_row["fitted"]
+    assert resting_row["fitted"]["mte_mm"] < 1e-6
+
+
+def test_scored_summary_means_and_medians_per_stage():
+    def row(fitted, supported):
+        return {
+            "fitted": {"mre_deg": fitted, "mte_mm": fitted, "mcd_mm2": fitted},
+            "supported": {"mre_deg": supported, "mte_mm": supported, "mcd_mm2": supported},
+        }
+
+    s = summarise_scored([row(1.0, 1.0), row(2.0, 1.0), row(9.0, 4.0)])
+    assert s["n"] == 3
+    assert s["fitted"]["mte_mm"] == 4.0 and s["fitted"]["median_mte_mm"] == 2.0
+    assert s["supported"]["mcd_mm2"] == 2.0 and s["supported"]["median_mcd_mm2"] == 1.0
+    assert summarise_scored([]) == {"n": 0}
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [
@@ -93,3 +128,10 @@ def test_one_seeded_scene_end_to_end():
     for r in out["changes"]:
         assert r["seed"] == 0
         assert (r["added_mm"] < 0) == (r["kind"] == "trimmed") and r["added_mm"] != 0
+    first = out["first_frame"]
+    assert first["summary"]["n"] == len(first["sqs"]) >= 1
+    # an object seen as parts the planner does not join scores once per part
+    assert 1 <= len({r["object"] for r in first["sqs"]}) <= 6
+    assert {r["object"] for r in out["changes"] if "before" in r} <= {
+        r["object"] for r in first["sqs"]
+    }

@@ -18,7 +18,8 @@ def _run(args) -> int:
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_support_eval(opts, log=log)
-    print(json.dumps(out) if args.json else json.dumps(out["summary"], indent=1))
+    summaries = {"support": out["summary"], "first_frame": out["first_frame"]["summary"]}
+    print(json.dumps(out) if args.json else json.dumps(summaries, indent=1))
     return 0
 
 
@@ -29,7 +30,8 @@ def register(sub) -> None:
     p = eval_subparsers().add_parser(
         "support",
         help="first frames of seeded scenes: the SQs the support step stretches to what they "
-        "rest on or trims to the floor, and their SQ errors before / after",
+        "rest on or trims to the floor, and their SQ errors before / after; and every SQ's "
+        "errors as fitted and after support (first_frame)",
     )
     p.add_argument("--scenes", type=int, default=8)
     p.add_argument("--seed", type=int, default=0, help="seed of the first scene")

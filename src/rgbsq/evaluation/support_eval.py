@@ -7,8 +7,10 @@ draws them) is dropped in the PyBullet cell; its first camera frame goes through
 perception and fitting (:meth:`rgbsq.evaluation.rounds.PipelineRounds.fit_frame`, the graph's
 defaults), parts are joined as the planner node joins them, and the support step runs. Per SQ
 it changed: the object it shows, ``stretched`` or ``trimmed``, the height added (negative when
-trimmed) and the SQ errors (mRE, mTE, mCD) against that object's true SQ before and after. No
-ROS, no robot motion.
+trimmed) and the SQ errors (mRE, mTE, mCD) against that object's true SQ before and after.
+Besides, ``first_frame`` scores every SQ that shows a known object, changed or not: its errors
+as fitted and after the support step, so a change to perception or fitting can be read on the
+cell's own scenes, as the planner sees them. No ROS, no robot motion.
 """
 
 from __future__ import annotations
@@ -85,6 +87,48 @@ def changed_rows(
     return rows
 
 
+def scored_rows(
+    fits: Sequence[tuple[int, Any, np.ndarray]],
+    supported: Sequence[Any],
+    truth_of: dict[int, int],
+    truth_sqs: dict[int, Any],
+    names: dict[int, str],
+) -> list[dict[str, Any]]:
+    """One row per SQ of ``fits`` that shows a known object (``truth_of`` maps the instance
+    to a key of ``truth_sqs``), changed by the support step or not: instance, object name,
+    ``fitted`` and ``supported`` SQ errors (dicts of mre_deg, mte_mm, mcd_mm2)."""
+    from rgbsq.metrics import sq_errors
+
+    rows = []
+    for (instance, sq, _cloud), out in zip(fits, supported, strict=True):
+        true_id = truth_of.get(int(instance), 0)
+        if true_id not in truth_sqs:
+            continue
+        rows.append(
+            {
+                "instance": int(instance),
+                "object": names.get(true_id),
+                "fitted": sq_errors(sq, truth_sqs[true_id]).to_dict(),
+                "supported": sq_errors(out.sq, truth_sqs[true_id]).to_dict(),
+            }
+        )
+    return rows
+
+
+def summarise_scored(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """``n`` and, per stage (``fitted``, ``supported``), the mean and the median of each SQ
+    error over ``rows`` (:func:`scored_rows`)."""
+    out: dict[str, Any] = {"n": len(rows)}
+    if rows:
+        for when in ("fitted", "supported"):
+            values = {k: [r[when][k] for r in rows] for k in ERROR_KEYS}
+            out[when] = {k: round(float(np.mean(v)), 3) for k, v in values.items()}
+            out[when].update(
+                {f"median_{k}": round(float(np.median(v)), 3) for k, v in values.items()}
+            )
+    return out
+
+
 def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Per kind: ``n`` changed SQs, ``n_scored`` of them showing a known object, the mean SQ
     errors before and after over those, and ``n_better`` / ``n_worse`` by mCD."""
@@ -108,7 +152,8 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def run_support_eval(
     opts: SupportEvalOptions, log: Callable[[str], None] | None = None
 ) -> dict[str, Any]:
-    """Every scene of ``opts``; ``{"options", "changes": [row + seed, …], "summary"}``."""
+    """Every scene of ``opts``; ``{"options", "changes": [row + seed, …], "summary",
+    "first_frame": {"sqs": [scored row + seed, …], "summary"}}``."""
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner
     from rgbsq.evaluation.inprocess import PickPhysicsOptions, scene_plan
@@ -125,6 +170,7 @@ def run_support_eval(
         )
     )
     rows: list[dict[str, Any]] = []
+    scored: list[dict[str, Any]] = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
         cell = session.config.cell
         floor_z = float(cell.source_bin.T_world_bin[2, 3])
@@ -143,6 +189,10 @@ def run_support_eval(
             supported = rest_on_support(fits, floor_z, frame.camera_position)
             scene_rows = changed_rows(fits, supported, frame.truth_of, truth, names)
             rows += [{"seed": seed, **r} for r in scene_rows]
+            scored += [
+                {"seed": seed, **r}
+                for r in scored_rows(fits, supported, frame.truth_of, truth, names)
+            ]
             if log is not None:
                 for r in scene_rows:
                     errors = (
@@ -156,4 +206,5 @@ def run_support_eval(
         "options": dataclasses.asdict(opts),
         "changes": rows,
         "summary": summarise(rows),
+        "first_frame": {"sqs": scored, "summary": summarise_scored(scored)},
     }

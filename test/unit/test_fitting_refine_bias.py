@@ -7,7 +7,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rgbsq.fitting import dataset_synth as ds
-from rgbsq.fitting.hypotheses import RELABEL_SHAPE_SEEDS, network_hypotheses, relabellings
+from rgbsq.fitting.hypotheses import (
+    DIAMOND_SHAPES,
+    RELABEL_SHAPE_SEEDS,
+    diamond_turns,
+    network_hypotheses,
+    relabellings,
+)
 from rgbsq.fitting.optim_fitter import _Problem, euclidean_residual, fit_superquadric
 from rgbsq.fitting.preprocess import farthest_point_sample
 from rgbsq.metrics import sq_errors
@@ -95,12 +101,13 @@ def test_euclidean_residual_is_radial_times_cosine_and_exact_on_spheres() -> Non
     assert abs(euclidean_residual(q, *box)[0] - 0.001) < 2e-4 < radial_distance(q, *box)[0] - 0.001
 
 
-def test_hypotheses_are_the_axis_assignments_a_quarter_turn_and_the_relabellings() -> None:
+def test_hypotheses_are_the_axis_assignments_a_quarter_turn_relabellings_and_diamonds() -> None:
     gt = Superquadric((0.05, 0.03, 0.02), (0.3, 0.6), np.eye(3), (0.0, 0.0, 0.6))
     extra = Superquadric((0.01, 0.01, 0.01), (1.0, 1.0), np.eye(3), (0.0, 0.0, 0.5))
     hyps = network_hypotheses(gt, extra=[extra])
-    assert len(hyps) == 12 and hyps[0].allclose(gt) and hyps[-1] is extra
+    assert len(hyps) == 15 and hyps[0].allclose(gt) and hyps[-1] is extra
     assert all(h.allclose(r) for h, r in zip(hyps[5:11], relabellings(gt), strict=True))
+    assert all(h.allclose(r) for h, r in zip(hyps[11:14], diamond_turns(gt), strict=True))
     rots = np.stack([h.rotation for h in hyps[:5]])
     assert np.allclose(np.linalg.det(rots), 1.0)
     # the identity and the 3 axis exchanges: each exchange moves exactly two axes
@@ -171,6 +178,48 @@ def test_relabelled_hypotheses_recover_a_prism_labelled_along_its_long_axis() ->
     assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
     e0 = sq_errors(without, gt)
     assert e0.mre_deg > 20.0 or e0.mcd_mm2 > 5.0 * e.mcd_mm2, (e0, e)
+
+
+def test_diamond_turns_put_a_rhombus_through_the_corners_of_a_square_section() -> None:
+    R = Rotation.from_euler("xyz", [0.3, -0.5, 1.1]).as_matrix()
+    box = Superquadric((0.04, 0.04, 0.02), (0.4, 0.1), R, (0.01, -0.02, 0.5))
+    turned = diamond_turns(box)
+    assert len(turned) == 3
+    first = turned[0]
+    assert np.allclose(first.shapes, DIAMOND_SHAPES) and first.scales[2] == box.scales[2]
+    assert np.allclose(first.translation, box.translation)
+    # turned 45° about the box's own z
+    assert np.allclose(box.rotation.T @ first.rotation @ [1, 0, 0], [0.5**0.5, 0.5**0.5, 0])
+    # with ε2 = 2 (an exact rhombus) the turned section passes through the box's corners
+    rhombus = first.replace(shapes=np.array([DIAMOND_SHAPES[0], 2.0]))
+    corners_local = np.array([[0.04, 0.04, 0.0], [0.04, -0.04, 0.0]])
+    corners = corners_local @ box.rotation.T + box.translation
+    assert np.allclose(rhombus.implicit(corners), 0.0, atol=1e-9)  # F - 1 = 0: on the surface
+    # the other two turn the relabellings about their own (new) z
+    for h, r in zip(turned[1:], relabellings(box)[:: 1 + len(RELABEL_SHAPE_SEEDS)], strict=True):
+        assert np.allclose(r.rotation.T @ h.rotation[:, 2], [0, 0, 1])
+
+
+def test_diamond_turns_recover_a_rhombic_prism_fitted_as_a_box_along_its_sides() -> None:
+    # a rhombic section (ε2 = 1.9, half-diagonals 40 and 70 mm), flat-ended; the wrong start
+    # is the rounded box turned 45° with it, what a network guess of such a section looks like
+    clouds, gts = _render([_object((0.04, 0.07, 0.03), (0.4, 1.9), seed=1)], seed=1)
+    gt, cloud = gts[0], farthest_point_sample(clouds[0], 256)
+    half_side = 0.5 * (gt.scales[0] + gt.scales[1]) / np.sqrt(2.0)
+    wrong = gt.replace(
+        rotation=gt.rotation @ Rotation.from_euler("z", 45, degrees=True).as_matrix(),
+        scales=np.array([half_side, half_side, gt.scales[2]]),
+        shapes=np.array([0.5, 0.4]),
+    )
+    kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002, n_polish=3)
+    kw.update(polish_iterations=10, polish_rtol=3e-4)
+    hyps = network_hypotheses(wrong)
+    without = fit_superquadric(cloud, inits=hyps[:11], **kw).superquadric
+    with_turns = fit_superquadric(cloud, inits=hyps, **kw).superquadric
+    e = sq_errors(with_turns, gt)
+    assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
+    e0 = sq_errors(without, gt)
+    assert e0.mre_deg > 20.0 and e0.mcd_mm2 > 10.0 * e.mcd_mm2, (e0, e)
 
 
 def _three_starts() -> tuple[_Problem, np.ndarray, np.ndarray]:

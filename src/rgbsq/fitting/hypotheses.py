@@ -26,12 +26,18 @@ Hypotheses:
   exponents swapped, an approximation exact for ε1 = ε2; and each of them with the
   exponents of :data:`RELABEL_SHAPE_SEEDS` (a flat-ended round prism and its converse), since
   the swapped pair is only a rough guess of the new labelling's exponents;
+* the prediction and its 2 swapped-exponent relabellings turned 45° about their own z, with
+  a diamond section (:func:`diamond_turns`). A section with ε2 near 2 is a rhombus whose
+  vertices lie on the SQ's x and y axes; a guess that fits it as a rounded box has its axes
+  along the rhombus' sides instead, and the refinement does not leave that minimum: it would
+  have to turn the frame by 45° and carry ε2 from below 1 to near 2 together;
 * optionally extra SQs (e.g. the optimisation fitter's cheapest PCA starts).
 
 ``rgbsq eval fit`` (stacked set), the full method's unseen means mRE / mTE / mCD: 8.1° /
 4.69 mm / 105.8 mm² with the 7 earlier hypotheses, 3.91 / 3.97 / 84.8 with the relabellings
 added, 3.86 / 3.95 / 84.2 with the cyclic assignments then left out (13 starts screened
-instead of 9). The model card has the per-pair analysis behind the change.
+instead of 9), 3.46 / 3.70 / 74.5 with the diamond turns added (16 starts). The model card
+has the per-pair analysis behind both changes.
 """
 
 from __future__ import annotations
@@ -76,6 +82,29 @@ def relabellings(sq: Superquadric) -> list[Superquadric]:
     return out
 
 
+# (ε1, ε2) of the diamond turns: flat ends, a section close to a rhombus
+DIAMOND_SHAPES = (0.2, 1.9)
+
+
+def diamond_turns(sq: Superquadric) -> list[Superquadric]:
+    """``sq`` and its 2 swapped-exponent relabellings, each turned 45° about its own z axis,
+    with exponents :data:`DIAMOND_SHAPES` and both section half-diagonals √2 times the mean
+    of a1 and a2 (a square of half-side a, turned 45°, is the rhombus of half-diagonals
+    √2 a); a3 kept (3 SQs)."""
+    turn = _turn_about(np.array([0.0, 0.0, 1.0]), np.pi / 4)
+    out = []
+    for h in [sq, *relabellings(sq)[:: 1 + len(RELABEL_SHAPE_SEEDS)]]:
+        half_diagonal = np.sqrt(2.0) * 0.5 * (h.scales[0] + h.scales[1])
+        out.append(
+            h.replace(
+                rotation=h.rotation @ turn,
+                scales=np.array([half_diagonal, half_diagonal, h.scales[2]]),
+                shapes=np.array(DIAMOND_SHAPES),
+            )
+        )
+    return out
+
+
 def _turn_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation (3, 3) by ``angle`` [rad] about the unit ``axis`` (3,) (Rodrigues)."""
     k = axis / np.linalg.norm(axis)
@@ -88,7 +117,7 @@ def network_hypotheses(
     viewpoint: npt.ArrayLike = (0.0, 0.0, 0.0),
     extra: Sequence[Superquadric] = (),
 ) -> list[Superquadric]:
-    """Hypotheses (11 + len(extra)) around ``sq`` (same frame as ``viewpoint`` (3,) [m]).
+    """Hypotheses (14 + len(extra)) around ``sq`` (same frame as ``viewpoint`` (3,) [m]).
 
     The first is ``sq`` itself; see the module docstring for the others.
     """
@@ -98,5 +127,6 @@ def network_hypotheses(
     if np.linalg.norm(ray) > 1e-9:
         out.append(sq.replace(rotation=_turn_about(ray, np.pi / 2) @ R))
     out.extend(relabellings(sq))
+    out.extend(diamond_turns(sq))
     out.extend(extra)
     return out

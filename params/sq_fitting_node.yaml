@@ -9,6 +9,9 @@ sq_fitting_node:
     min_points: 50
     # instances whose cloud extent exceeds this are reported, not fitted [m]
     max_extent_m: 0.6
+    # instances refined at once (threads); 1 refines one after the other. On the 2-core
+    # development machine 2 cut rgbsq bench fit from about 145 to 100 ms per instance
+    refine_workers: 2
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's
     # graph asks through the fit_superquadrics service instead (results are published either way)

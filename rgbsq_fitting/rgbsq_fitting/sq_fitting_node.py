@@ -16,7 +16,12 @@ import time
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -61,6 +66,14 @@ class SqFittingNode(Node):
             "max_extent_m",
             0.6,
             _descriptor("instances whose cloud is larger than this [m] are reported, not fitted"),
+        )
+        self.declare_parameter(
+            "refine_workers",
+            2,
+            _descriptor(
+                "instances refined at once (threads); 1 refines one after the other",
+                integer_range=[IntegerRange(from_value=1, to_value=16, step=1)],
+            ),
         )
         self.declare_parameter("publish_markers", True, _descriptor("publish RViz SQ meshes"))
         self.declare_parameter(
@@ -116,6 +129,7 @@ class SqFittingNode(Node):
                     checkpoint_dir=self.get_parameter("checkpoint_dir").value or None,
                     min_points=self.get_parameter("min_points").value,
                     max_extent=self.get_parameter("max_extent_m").value,
+                    refine_workers=self.get_parameter("refine_workers").value,
                 )
             )
         return self._fitters[method]
@@ -126,12 +140,14 @@ class SqFittingNode(Node):
                 return SetParametersResult(
                     successful=False, reason=f"method {param.value!r} not in {list(FIT_METHODS)}"
                 )
-            if param.name in ("min_points", "max_extent_m"):
-                self._fitters.clear()  # rebuilt with the new limits on next use
             if param.name == "min_points" and not 1 <= param.value <= 100000:
                 return SetParametersResult(successful=False, reason="min_points in 1..100000")
             if param.name == "max_extent_m" and not 0.01 <= param.value <= 5.0:
                 return SetParametersResult(successful=False, reason="max_extent_m in 0.01..5")
+            if param.name == "refine_workers" and not 1 <= param.value <= 16:
+                return SetParametersResult(successful=False, reason="refine_workers in 1..16")
+        if any(p.name in ("min_points", "max_extent_m", "refine_workers") for p in params):
+            self._fitters.clear()  # rebuilt with the new values on next use
         return SetParametersResult(successful=True)
 
     # -- callbacks -----------------------------------------------------------------------------

@@ -143,3 +143,27 @@ def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(model
     for bad in (-1, 100):
         with pytest.raises(ConfigError, match="max_raw_points"):
             FitterConfig(max_raw_points=bad)
+
+
+def test_refining_instances_on_two_threads_gives_the_sequential_fits(model_dir):
+    _, clouds, _, _ = _scene()
+    bad = np.full((10, 3), np.nan)  # a bad cloud in the middle keeps its place and its error
+    inst = [(k, p, None) for k, p in clouds.items()]
+    inst.insert(1, (99, bad, None))
+    fits = {}
+    for workers in (1, 2):
+        cfg = FitterConfig(method="full", checkpoint_dir=str(model_dir), refine_workers=workers)
+        fits[workers] = SceneFitter(cfg).fit_instances(inst)
+    assert len(clouds) >= 2
+    for one, two in zip(fits[1], fits[2], strict=True):
+        assert one.instance_id == two.instance_id and one.error == two.error
+        if one.superquadric is None:
+            assert two.superquadric is None
+            continue
+        # the same arithmetic; only memory alignment (SIMD rounding, ~1e-12) may differ
+        assert one.superquadric.allclose(two.superquadric, atol=1e-7)
+        assert one.quality == pytest.approx(two.quality, abs=1e-7)
+    assert [f.instance_id for f in fits[2]] == [i for i, _, _ in inst]
+    for bad_workers in (0, 1.5):
+        with pytest.raises(ConfigError, match="refine_workers"):
+            FitterConfig(refine_workers=bad_workers)

@@ -6,8 +6,11 @@ view, with 1 mm noise. Stages (per instance, in ms; median and 95th percentile o
 - ``preprocess``: validation + support plane + outlier removal + FPS;
 - ``network_b1``: the network on one instance at a time (batch 1);
 - ``network_batched``: one network call on all instances of the scene, divided by their count;
-- ``icp``, ``refine``: post-processing of the ``full`` method;
-- ``full``: the whole ``full`` pipeline on the scene divided by its instance count;
+- ``icp``, ``refine``: post-processing of the ``full`` method, wall time of each instance's
+  call (with ``FitterConfig.refine_workers`` > 1 another instance is refined beside it, so
+  these read longer than on an idle core);
+- ``full``: the whole ``full`` pipeline on the scene divided by its instance count (the
+  figure a scene's caller waits for);
 - ``optim_only``: the optimisation-only fitter per instance (fewer instances: it is slow).
 
 ``total_ms`` is the median per-instance time of ``full`` (target <= 150 ms in a 10-instance scene).

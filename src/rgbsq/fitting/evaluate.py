@@ -77,7 +77,9 @@ def evaluate_method(
     from rgbsq.sq import Superquadric
 
     fitter = SceneFitter(
-        FitterConfig(method=method, checkpoint_dir=checkpoint_dir, threads=threads)
+        FitterConfig(
+            method=method, checkpoint_dir=checkpoint_dir, threads=threads, refine_workers=threads
+        )
     )
     rng = np.random.default_rng(seed)
     noise = rng.normal(size=data.points.shape) * noise_mm * 1e-3

@@ -99,9 +99,14 @@ class FitterConfig:
     # occluder: off by default; statistical outlier removal always runs)
     keep_largest_cluster: bool = False
     threads: int = 2
+    # instances refined at once (threads; 1: one after the other). Each instance's result does
+    # not depend on it: every refinement draws from its own seeded generator
+    refine_workers: int = 2
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.refine_workers, int) or self.refine_workers < 1:
+            raise ConfigError(f"refine_workers must be an int >= 1, got {self.refine_workers!r}")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.max_raw_points < 0 or 0 < self.max_raw_points < 2 * self.refine_points:
@@ -302,6 +307,25 @@ class SceneFitter:
         timings["refine"] = 1e3 * (time.perf_counter() - t1)
         return sq
 
+    def _for_each(self, work, n: int) -> None:
+        """Run ``work(k)`` for k < n, on ``refine_workers`` threads when there are several.
+
+        The refinement is numpy on small arrays with the GIL released inside each operation;
+        BLAS is held to one thread for the whole pool (threadpoolctl's limit is process-wide,
+        so per-call limits entered and left by concurrent threads would race)."""
+        workers = min(self.config.refine_workers, n)
+        if workers <= 1:
+            for k in range(n):
+                work(k)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(workers) as pool:
+            for future in [pool.submit(work, k) for k in range(n)]:
+                future.result()
+
     def fit_instances(
         self,
         instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]],
@@ -359,7 +383,9 @@ class SceneFitter:
             per = 1e3 * (time.perf_counter() - t0) / max(len(ready), 1)
             for r in ready:
                 r[5]["network"] = per
-        for k, (pos, iid, cloud, T_fv, n_raw, timings) in enumerate(ready):
+
+        def fit_one(k: int) -> None:
+            pos, iid, cloud, T_fv, n_raw, timings = ready[k]
             occ = None
             if cfg.use_occluders and len(ready) + len(extra) > 1:
                 others = np.concatenate([c for j, c in enumerate(scene_pts) if j != k] + extra)
@@ -389,4 +415,6 @@ class SceneFitter:
                 )
             except Exception as exc:  # reported per instance, the scene goes on
                 results[pos] = InstanceFit(iid, None, 0.0, n_raw, f"fit_failed: {exc}", timings)
+
+        self._for_each(fit_one, len(ready))
         return [results[i] for i in range(len(instances))]

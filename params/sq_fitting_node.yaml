@@ -10,7 +10,8 @@ sq_fitting_node:
     # instances whose cloud extent exceeds this are reported, not fitted [m]
     max_extent_m: 0.6
     # instances refined at once (threads); 1 refines one after the other. On the 2-core
-    # development machine 2 cut rgbsq bench fit from about 145 to 100 ms per instance
+    # development machine: rgbsq bench fit 96.5 ms per instance with 2, about 145 with 1
+    # (timed by hand on the bench's scenes)
     refine_workers: 2
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's

@@ -169,15 +169,18 @@ def test_relabelled_hypotheses_recover_a_prism_labelled_along_its_long_axis() ->
         scales=gt.scales[[1, 2, 0]],
         shapes=np.array([0.7, 0.25]),  # a long rounded box, what such a fit converges to
     )
+    e, e0 = _errors_with_and_without(cloud, gt, network_hypotheses(wrong), 5)
+    assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
+    assert e0.mre_deg > 20.0 or e0.mcd_mm2 > 5.0 * e.mcd_mm2, (e0, e)
+
+
+def _errors_with_and_without(cloud, gt, hyps, n_without):
+    """SQ errors against ``gt`` of the refinement from all ``hyps`` and from the first
+    ``n_without`` only (the pipeline's polish settings)."""
     kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002, n_polish=3)
     kw.update(polish_iterations=10, polish_rtol=3e-4)
-    hyps = network_hypotheses(wrong)
-    without = fit_superquadric(cloud, inits=hyps[:5], **kw).superquadric
-    with_relabelled = fit_superquadric(cloud, inits=hyps, **kw).superquadric
-    e = sq_errors(with_relabelled, gt)
-    assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
-    e0 = sq_errors(without, gt)
-    assert e0.mre_deg > 20.0 or e0.mcd_mm2 > 5.0 * e.mcd_mm2, (e0, e)
+    fits = [fit_superquadric(cloud, inits=h, **kw).superquadric for h in (hyps, hyps[:n_without])]
+    return sq_errors(fits[0], gt), sq_errors(fits[1], gt)
 
 
 def test_diamond_turns_put_a_rhombus_through_the_corners_of_a_square_section() -> None:
@@ -211,14 +214,8 @@ def test_diamond_turns_recover_a_rhombic_prism_fitted_as_a_box_along_its_sides()
         scales=np.array([half_side, half_side, gt.scales[2]]),
         shapes=np.array([0.5, 0.4]),
     )
-    kw = dict(partial=True, viewpoint=np.zeros(3), prior_weight=0.002, n_polish=3)
-    kw.update(polish_iterations=10, polish_rtol=3e-4)
-    hyps = network_hypotheses(wrong)
-    without = fit_superquadric(cloud, inits=hyps[:11], **kw).superquadric
-    with_turns = fit_superquadric(cloud, inits=hyps, **kw).superquadric
-    e = sq_errors(with_turns, gt)
+    e, e0 = _errors_with_and_without(cloud, gt, network_hypotheses(wrong), 11)  # no turns
     assert e.mre_deg < 5.0 and e.mte_mm < 3.0, e
-    e0 = sq_errors(without, gt)
     assert e0.mre_deg > 20.0 and e0.mcd_mm2 > 10.0 * e.mcd_mm2, (e0, e)
 
 

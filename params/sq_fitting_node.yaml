@@ -10,8 +10,8 @@ sq_fitting_node:
     # instances whose cloud extent exceeds this are reported, not fitted [m]
     max_extent_m: 0.6
     # instances refined at once (threads); 1 refines one after the other. On the 2-core
-    # development machine: rgbsq bench fit 96.5 ms per instance with 2, about 145 with 1
-    # (timed by hand on the bench's scenes)
+    # development machine: rgbsq bench fit 101.2 ms per instance with 2, 143.5 with 1
+    # (rgbsq bench fit --json --refine-workers N)
     refine_workers: 2
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's

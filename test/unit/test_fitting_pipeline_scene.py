@@ -167,3 +167,25 @@ def test_refining_instances_on_two_threads_gives_the_sequential_fits(model_dir):
     for bad_workers in (0, 1.5):
         with pytest.raises(ConfigError, match="refine_workers"):
             FitterConfig(refine_workers=bad_workers)
+
+
+def test_refine_workers_run_instances_side_by_side_with_blas_on_one_thread(model_dir):
+    import threading
+
+    from threadpoolctl import threadpool_info
+
+    cfg = FitterConfig(method="no_post", checkpoint_dir=str(model_dir), refine_workers=2)
+    barrier = threading.Barrier(2, timeout=10.0)  # one after the other, it would break
+    blas_threads = []
+
+    def work(k: int) -> None:
+        barrier.wait()
+        blas_threads.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+    SceneFitter(cfg)._for_each(work, 2)
+    assert blas_threads and set(blas_threads) == {1}
+    order: list[int] = []
+    SceneFitter(
+        FitterConfig(method="no_post", checkpoint_dir=str(model_dir), refine_workers=1)
+    )._for_each(order.append, 3)
+    assert order == [0, 1, 2]

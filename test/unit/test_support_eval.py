@@ -35,7 +35,9 @@ def test_rows_name_the_changed_sqs_and_score_them_against_the_truth():
     resting = _box(0.03, x=0.15)  # untouched: no row
     fits = [(1, sunk, _top_cloud(truth[7])), (2, resting, _top_cloud(resting))]
     supported = rest_on_support(fits, 0.0, CAMERA_ABOVE)
-    rows = changed_rows(fits, supported, {1: 7, 2: 8}, truth, {7: "box", 8: "other"})
+    truth_of, names = {1: 7, 2: 8}, {7: "box", 8: "other"}
+    scored = scored_rows(fits, supported, truth_of, truth, names)
+    rows = changed_rows(fits, supported, truth_of, names, scored)
     assert [(r["instance"], r["object"], r["kind"]) for r in rows] == [(1, "box", "trimmed")]
     (row,) = rows
     assert row["added_mm"] == pytest.approx(-15.0, abs=2.0)
@@ -46,7 +48,8 @@ def test_rows_name_the_changed_sqs_and_score_them_against_the_truth():
 def test_rows_for_an_sq_that_shows_no_true_object_carry_no_errors():
     sunk = _box(0.015)
     fits = [(1, sunk, _top_cloud(sunk))]
-    rows = changed_rows(fits, rest_on_support(fits, 0.0, CAMERA_ABOVE), {}, {}, {})
+    supported = rest_on_support(fits, 0.0, CAMERA_ABOVE)
+    rows = changed_rows(fits, supported, {}, {}, scored_rows(fits, supported, {}, {}, {}))
     assert len(rows) == 1 and rows[0]["object"] is None and "before" not in rows[0]
     assert summarise(rows)["trimmed"] == {"n": 1, "n_scored": 0}
 

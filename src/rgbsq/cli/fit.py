@@ -80,7 +80,9 @@ def _eval_fit(args: argparse.Namespace) -> int:
 def _bench_fit(args: argparse.Namespace) -> int:
     from rgbsq.fitting.bench import run_bench
 
-    result = run_bench(n_scenes=args.n_scenes, checkpoint_dir=args.models)
+    result = run_bench(
+        n_scenes=args.n_scenes, checkpoint_dir=args.models, refine_workers=args.refine_workers
+    )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
 
@@ -138,4 +140,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     be.add_argument("--models", default=None)
     be.add_argument("--n-scenes", type=int, default=5)
     be.add_argument("--json", action="store_true")
+    be.add_argument(
+        "--refine-workers",
+        type=int,
+        default=None,
+        help="instances refined at once (default: FitterConfig.refine_workers; 1: one after "
+        "the other)",
+    )
     be.set_defaults(func=_bench_fit)

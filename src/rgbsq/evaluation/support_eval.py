@@ -55,38 +55,6 @@ class SupportEvalOptions:
             )
 
 
-def changed_rows(
-    fits: Sequence[tuple[int, Any, np.ndarray]],
-    supported: Sequence[Any],
-    truth_of: dict[int, int],
-    truth_sqs: dict[int, Any],
-    names: dict[int, str],
-) -> list[dict[str, Any]]:
-    """One row per SQ of ``fits`` (instance id, SQ, cloud) that ``supported`` (the
-    :class:`rgbsq.grasping.support.SupportedSQ` of each, same order) changed: instance,
-    object name (None when it shows no true object), kind (``stretched`` / ``trimmed``),
-    ``added_mm`` and, when the object is known, ``before`` / ``after`` SQ errors
-    (:func:`rgbsq.metrics.sq_errors`, dicts of mre_deg, mte_mm, mcd_mm2)."""
-    from rgbsq.metrics import sq_errors
-
-    rows = []
-    for (instance, sq, _cloud), out in zip(fits, supported, strict=True):
-        if out.added == 0.0:
-            continue
-        true_id = truth_of.get(int(instance), 0)
-        row: dict[str, Any] = {
-            "instance": int(instance),
-            "object": names.get(true_id),
-            "kind": "stretched" if out.added > 0.0 else "trimmed",
-            "added_mm": round(1e3 * float(out.added), 1),
-        }
-        if true_id in truth_sqs:
-            row["before"] = sq_errors(sq, truth_sqs[true_id]).to_dict()
-            row["after"] = sq_errors(out.sq, truth_sqs[true_id]).to_dict()
-        rows.append(row)
-    return rows
-
-
 def scored_rows(
     fits: Sequence[tuple[int, Any, np.ndarray]],
     supported: Sequence[Any],
@@ -112,6 +80,37 @@ def scored_rows(
                 "supported": sq_errors(out.sq, truth_sqs[true_id]).to_dict(),
             }
         )
+    return rows
+
+
+def changed_rows(
+    fits: Sequence[tuple[int, Any, np.ndarray]],
+    supported: Sequence[Any],
+    truth_of: dict[int, int],
+    names: dict[int, str],
+    scored: Sequence[dict[str, Any]],
+) -> list[dict[str, Any]]:
+    """One row per SQ of ``fits`` (instance id, SQ, cloud) that ``supported`` (the
+    :class:`rgbsq.grasping.support.SupportedSQ` of each, same order) changed: instance,
+    object name (None when it shows no true object), kind (``stretched`` / ``trimmed``),
+    ``added_mm`` and, when the object is known, ``before`` / ``after`` SQ errors: the
+    ``fitted`` / ``supported`` errors of its row in ``scored`` (:func:`scored_rows` of the
+    same SQs), not computed again."""
+    errors = {r["instance"]: r for r in scored}
+    rows = []
+    for (instance, _sq, _cloud), out in zip(fits, supported, strict=True):
+        if out.added == 0.0:
+            continue
+        row: dict[str, Any] = {
+            "instance": int(instance),
+            "object": names.get(truth_of.get(int(instance), 0)),
+            "kind": "stretched" if out.added > 0.0 else "trimmed",
+            "added_mm": round(1e3 * float(out.added), 1),
+        }
+        if int(instance) in errors:
+            row["before"] = errors[int(instance)]["fitted"]
+            row["after"] = errors[int(instance)]["supported"]
+        rows.append(row)
     return rows
 
 
@@ -187,12 +186,10 @@ def run_support_eval(
             frame = rounds.fit_frame(session)
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)
             supported = rest_on_support(fits, floor_z, frame.camera_position)
-            scene_rows = changed_rows(fits, supported, frame.truth_of, truth, names)
+            scene_scored = scored_rows(fits, supported, frame.truth_of, truth, names)
+            scene_rows = changed_rows(fits, supported, frame.truth_of, names, scene_scored)
             rows += [{"seed": seed, **r} for r in scene_rows]
-            scored += [
-                {"seed": seed, **r}
-                for r in scored_rows(fits, supported, frame.truth_of, truth, names)
-            ]
+            scored += [{"seed": seed, **r} for r in scene_scored]
             if log is not None:
                 for r in scene_rows:
                     errors = (

@@ -53,10 +53,17 @@ def _stats(values: list[float]) -> dict[str, float]:
     }
 
 
-def run_bench(n_scenes: int = 5, checkpoint_dir: str | None = None, n_optim: int = 10) -> dict:
-    """Run the benchmark; returns the ``--json`` dict."""
+def run_bench(
+    n_scenes: int = 5,
+    checkpoint_dir: str | None = None,
+    n_optim: int = 10,
+    refine_workers: int | None = None,
+) -> dict:
+    """Run the benchmark; returns the ``--json`` dict (``refine_workers``: the full
+    method's :attr:`FitterConfig.refine_workers`, None for its default; echoed in the result)."""
     scenes = bench_scenes(n_scenes)
-    full = SceneFitter(FitterConfig(method="full", checkpoint_dir=checkpoint_dir))
+    workers = {} if refine_workers is None else {"refine_workers": refine_workers}
+    full = SceneFitter(FitterConfig(method="full", checkpoint_dir=checkpoint_dir, **workers))
     net_only = SceneFitter(FitterConfig(method="no_post", checkpoint_dir=checkpoint_dir))
     optim = SceneFitter(FitterConfig(method="optim_only", checkpoint_dir=checkpoint_dir))
     stages: dict[str, list[float]] = {
@@ -87,4 +94,5 @@ def run_bench(n_scenes: int = 5, checkpoint_dir: str | None = None, n_optim: int
     out["instances_per_scene"] = len(scenes[0])
     out["n_scenes"] = len(scenes)
     out["threads"] = full.config.threads
+    out["refine_workers"] = full.config.refine_workers
     return out

@@ -72,7 +72,8 @@ def evaluate_method(
 ) -> tuple[np.ndarray, float]:
     """Per-pair errors (n, 3) = (mRE deg, mTE mm, mCD mm^2), NaN rows for failed fits, in the
     order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); and the
-    mean fit time per instance [ms]."""
+    mean fit time per instance [ms]. ``threads``: torch threads and refinement threads
+    (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1."""
     from rgbsq.metrics import sq_errors
     from rgbsq.sq import Superquadric
 

@@ -78,6 +78,34 @@ def test_support_plane_removed_but_top_face_kept() -> None:
     assert len(remove_support_plane(visible, up=[0, 0, -1.0])) == len(visible)
 
 
+def test_a_plane_holding_almost_the_whole_cloud_is_the_object_s_own_face() -> None:
+    """An upright U-channel seen from above: its inner floor (48 x 30 mm) and 5 % of points on
+    its walls above it. The floor is not a residue under the object: it stays, with or without
+    the walls' points; with a tenth of the cloud on it, it is one (and goes)."""
+    rng = np.random.default_rng(3)
+    floor = np.column_stack(
+        [
+            rng.uniform(-0.024, 0.024, (950, 1)),
+            rng.uniform(-0.015, 0.015, (950, 1)),
+            np.full((950, 1), 0.6),
+        ]
+    )
+    walls = np.column_stack(
+        [
+            rng.choice([-0.024, 0.024], (50, 1)),
+            rng.uniform(-0.015, 0.015, (50, 1)),
+            rng.uniform(0.585, 0.595, (50, 1)),
+        ]
+    )
+    channel = np.vstack([floor, walls])
+    assert len(remove_support_plane(channel, up=[0, 0, -1.0], distance=0.002)) == len(channel)
+    assert len(remove_support_plane(channel, up=[0, 0, -1.0], max_fraction=1.0)) == len(walls)
+    residue = np.vstack(
+        [_object(), floor[:400] + np.array([0.0, 0.0, 0.021])]
+    )  # 12 % of the cloud
+    assert len(remove_support_plane(residue, up=[0, 0, -1.0], distance=0.002)) < 3100
+
+
 def test_fps_exact_count_and_padding() -> None:
     p = _object(5000)
     out = farthest_point_sample(p, 2000)

@@ -82,13 +82,17 @@ def remove_support_plane(
     max_tilt_deg: float = 25.0,
     min_fraction: float = 0.1,
     seed: int = 0,
+    max_fraction: float = 0.75,
 ) -> np.ndarray:
     """Drop a residual support plane (bin floor / neighbour top) under the object.
 
     A RANSAC plane (open3d ``segment_plane``, threshold ``distance`` [m]) is removed only if its
-    normal is within ``max_tilt_deg`` of ``up`` (3,), it holds ≥ ``min_fraction`` of the points,
-    and ≥ 90 % of the other points lie above it — so the flat top face of a box seen from above
-    is kept. Returns the remaining points (M, 3).
+    normal is within ``max_tilt_deg`` of ``up`` (3,), it holds ≥ ``min_fraction`` and at most
+    ``max_fraction`` of the points, and ≥ 90 % of the other points lie above it — so the flat
+    top face of a box seen from above is kept, and so is the inner floor of an upright
+    U-channel whose walls show only as a few points above it (removing that floor, 95 % of
+    the cloud, left 48 points and no fit: ``rgbsq eval pick-physics --perception pipeline
+    --only u_channel``). Returns the remaining points (M, 3).
     """
     import open3d as o3d
 
@@ -98,7 +102,7 @@ def remove_support_plane(
     model, idx = _o3d_cloud(points).segment_plane(distance, 3, 200)
     normal = np.asarray(model[:3], dtype=float)
     norm = np.linalg.norm(normal)
-    if len(idx) < min_fraction * len(points) or norm == 0:
+    if not min_fraction * len(points) <= len(idx) <= max_fraction * len(points) or norm == 0:
         return points
     normal, offset = normal / norm, model[3] / norm
     if normal @ up_v < 0:

@@ -184,10 +184,12 @@ def test_eval_push_measures_a_push_that_moves_its_target_forwards():
 
     with pytest.raises(ConfigError, match="scenes"):
         PushEvalOptions(scenes=0)
-    out = run_push_eval(PushEvalOptions(scenes=1, pushes_per_scene=1))
+    out = run_push_eval(PushEvalOptions(scenes=1, pushes_per_scene=3))
     assert out["options"]["press_depth"] == PushConfig().press_depth
-    (row,) = out["pushes"]
-    # seed 0's most cramped object, pushed off its neighbours on the true SQs
-    assert row["along_m"] > 0.5 * row["distance_m"], row
-    assert row["sink_m"] < 0.0  # the fingertips rested on it
-    assert out["summary"]["n"] == 1
+    # seed 0's three most cramped objects, pushed off their neighbours on the true SQs: most
+    # go more than half the drag (one push alone is a single physics outcome, and it differs
+    # between machines: the most cramped object went 15 % of it on one, more than half on
+    # another)
+    assert out["summary"]["n"] == 3
+    assert out["summary"]["median_progress"] > 0.5, out["pushes"]
+    assert all(row["sink_m"] < 0.0 for row in out["pushes"])  # the fingertips rested on them

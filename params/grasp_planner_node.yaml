@@ -42,6 +42,11 @@ grasp_planner_node:
     # round or blocked objects, where cloud grasps failed under ToF noise (see the README)
     cloud_fallback: true
     cloud_fallback_max_top_m: 0.02
+    # grasps whose closing axis turns more than square_tol_deg off the faces at its contacts
+    # (SQ grasps: the SQ's normals; cloud grasps: the footprint's sides) rank after the square
+    # ones of their top-down tie group: a pad closing at an angle onto a flat face holds it by
+    # one edge (U-channels closed 11-15 degrees off their faces slipped in the lift); 0 = off
+    square_tol_deg: 5.0
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

@@ -219,6 +219,19 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "square_tol_deg",
+            5.0,
+            d(
+                description=(
+                    "grasps whose closing axis turns more than this off the faces at its"
+                    " contacts rank after the square ones of their top-down tie group [deg];"
+                    " 0 = no such tier"
+                ),
+                floating_point_range=_range(0.0, 90.0),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "voxel_size_m",
             0.005,
             d(
@@ -271,6 +284,7 @@ class GraspPlannerNode(Node):
             finger_clearance=p("finger_clearance_m").value,
             cloud_fallback=p("cloud_fallback").value,
             cloud_fallback_max_top=p("cloud_fallback_max_top_m").value,
+            square_tol_deg=p("square_tol_deg").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value

@@ -100,6 +100,32 @@ def test_cloud_grasps_close_along_the_footprint_sides_or_15_degrees_off_them():
     off_side = (closing_deg - 30.0 + 45.0) % 90.0 - 45.0  # signed angle to the nearest side
     np.testing.assert_allclose(np.abs(off_side)[np.abs(off_side) > 1.0], 15.0, atol=1e-6)
     assert (np.abs(off_side) < 1e-6).any()
+    # each grasp knows its turn off the sides (the planner's square tier)
+    np.testing.assert_allclose(cands.turn_deg, np.abs(off_side), atol=1e-6)
+
+
+def test_planner_ranks_cloud_grasps_along_the_sides_before_the_turned_ones():
+    """On the turned upright U-channel every fallback grasp along a footprint side comes before
+    every grasp 15° off the sides (the pads of those meet the walls' corners at an angle);
+    without the tier the centre-of-mass order mixes them."""
+    yaw = np.deg2rad(30.0)
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    u = SceneObject(1, _plate_fit().replace(rotation=Rz), _upright_u_cloud() @ Rz.T)
+
+    def off_side_deg(ranked):
+        x = np.array([c.T_world_tcp[:3, 0] for c in ranked])
+        closing = np.degrees(np.arctan2(x[:, 1], x[:, 0]))
+        return np.abs((closing - 30.0 + 45.0) % 90.0 - 45.0)
+
+    cfg = replace(CFG, exhaustive=True, max_ranked=10000)
+    ranked = GraspPlanner(cfg).plan([u], None, BIN).ranked
+    assert ranked and all(c.source == "cloud" for c in ranked)
+    tier = (off_side_deg(ranked) > 1.0).astype(int)
+    tier += np.array([c.width + CFG.opening_margin > CFG.gripper.stroke for c in ranked])
+    assert 0 < np.count_nonzero(off_side_deg(ranked) > 1.0) < len(ranked)
+    assert not np.any(np.diff(tier) < 0), tier
+    mixed = GraspPlanner(replace(cfg, square_tol_deg=0.0)).plan([u], None, BIN).ranked
+    assert np.any(np.diff((off_side_deg(mixed) > 1.0).astype(int)) < 0)
 
 
 def test_cloud_grasps_only_for_objects_reaching_down_to_the_floor():

@@ -191,3 +191,57 @@ def test_a_cube_is_closed_square_to_its_faces():
     cands = GraspPlanner(cfg).generate([cube], demo_bin())
     turn = contact_misalignment_deg(cands, {1: sq})
     assert turn.min() < 1.0 and np.any((turn > 5.0) & (cands.top_down > 0.999))
+
+
+def _turns_of_ranked(planner, objects, ranked) -> np.ndarray:
+    """(K,) [deg] the planner's contact misalignment of each ranked grasp, looked up among its
+    sampled candidates by pose."""
+    from rgbsq.grasping.planner import contact_misalignment_deg
+
+    cands = planner.generate(objects, demo_bin())
+    turn = contact_misalignment_deg(cands, {o.instance_id: o.sq for o in objects})
+    flat = cands.T_world_tcp.reshape(len(cands), -1)
+    return np.array(
+        [turn[np.argmin(np.abs(flat - g.T_world_tcp.reshape(1, -1)).max(axis=1))] for g in ranked]
+    )
+
+
+def test_grasps_turned_onto_a_box_s_edges_rank_after_the_square_ones():
+    """A lying box 80 x 30 mm turned 25° about z: the sampling offers straight-down lines turned
+    11° off its faces, nearer its centre of mass than some square ones. With square_tol_deg
+    (default 5°) every square grasp of the top-down tie group comes before every turned one;
+    with 0 the centre of mass orders them and a turned one comes second."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("z", 25, degrees=True).as_matrix()
+    sq = Superquadric(np.array([0.04, 0.015, 0.01]), np.array([0.1, 0.1]), R, [0.5, 0.0, 0.01])
+    box = SceneObject(1, sq, observed_cloud(sq, np.random.default_rng(0)))
+    cfg = GraspPlannerConfig(exhaustive=True, max_ranked=10000)
+    assert cfg.square_tol_deg == 5.0
+    planner = GraspPlanner(cfg)
+    ranked = planner.plan([box], BASE, demo_bin()).ranked
+    s0 = max(g.top_down for g in ranked)  # the first tie group: scores within tol of the best
+    top = [g for g in ranked if g.top_down >= s0 - cfg.top_down_tol]
+    turned = _turns_of_ranked(planner, [box], top) > cfg.square_tol_deg
+    assert turned.any() and not turned.all()
+    # square ones first; a grasp that opens the fingers fully (across 80 mm) is one tier down
+    # as well, level with a turned one
+    tight = np.array([g.width + cfg.opening_margin > cfg.gripper.stroke for g in top])
+    tier = turned.astype(int) + tight
+    assert tight.any() and not np.any(np.diff(tier) < 0), tier
+    off = GraspPlanner(GraspPlannerConfig(exhaustive=True, max_ranked=10000, square_tol_deg=0.0))
+    first = off.plan([box], BASE, demo_bin()).ranked[:2]
+    turned_off = _turns_of_ranked(off, [box], first) > 5.0
+    assert turned_off[1] and not turned_off[0]
+    with pytest.raises(ValueError, match="square_tol_deg"):
+        GraspPlannerConfig(square_tol_deg=-1.0)
+
+
+def test_baselines_rank_as_before_the_square_tier():
+    """The baselines ignore the SQs: the square tier (measured on the SQ) is not theirs."""
+    assert GraspPlanner.ranks_square_first
+    assert not OBBPlanner.ranks_square_first and not CentroidPlanner.ranks_square_first
+    planner = OBBPlanner(GraspPlannerConfig())
+    np.testing.assert_array_equal(
+        planner._tier(np.array([0.03, 0.08]), np.array([30.0, 0.0])), [0, 1]
+    )

@@ -28,6 +28,7 @@ from rgbsq.grasping.types import BinGeometry, SceneObject
 class _TopDownBaseline(GraspPlanner):
     uses_sq_obstacles = False
     offers_cloud_fallback = False
+    ranks_square_first = False
 
     def _line(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """(grasp centre xy (2,), closing direction xy (2,), width [m])."""

@@ -88,6 +88,7 @@ def top_down_stack(
     com: np.ndarray,
     instance_id: int,
     cfg: GraspPlannerConfig,
+    turn_deg: float = 0.0,
 ) -> CandidateSet:
     """Straight-down grasps on one closing line: the deepest with the TCP ``min(h / 2,
     palm_behind − palm_clearance)`` below ``top`` (h = top − bottom [m]), then up to
@@ -95,7 +96,8 @@ def top_down_stack(
     fingertips stay ``palm_clearance`` above its floor.
 
     centre_xy, direction_xy: (2,) grasp centre [m] and unit closing direction; width [m]: the
-    object's extent along it; com: (3,) the object's centre [m] for the ranking distance.
+    object's extent along it; com: (3,) the object's centre [m] for the ranking distance;
+    turn_deg: how far the line turns from the object's faces [deg] (the ranking's tier).
     A width beyond the stroke (with ``opening_margin``) gives no grasp ("too_wide").
     """
     g = cfg.gripper
@@ -120,6 +122,7 @@ def top_down_stack(
         com_distance=np.linalg.norm(pos - com, axis=1),
         instance_id=np.full(n, instance_id),
         rejected={},
+        turn_deg=np.full(n, abs(float(turn_deg))),
     )
 
 
@@ -190,8 +193,9 @@ def cloud_grasps(
     xy = pts[:, :2]
     _, sides, _ = min_area_rectangle(xy)
     base = float(np.arctan2(sides[0, 1], sides[0, 0]))
-    turns = np.deg2rad([0.0, *ccfg.extra_yaws_deg])
-    yaws = np.concatenate([base + turns, base + 0.5 * np.pi + turns])
+    turns_deg = np.array([0.0, *ccfg.extra_yaws_deg])
+    turns_deg = np.concatenate([turns_deg, turns_deg])  # per closing direction
+    yaws = base + np.deg2rad(turns_deg) + np.repeat([0.0, 0.5 * np.pi], len(turns_deg) // 2)
     dirs = np.column_stack([np.cos(yaws), np.sin(yaws)])  # (Y, 2)
     normals = np.column_stack([-dirs[:, 1], dirs[:, 0]])
     tip_ahead = cfg.gripper.tip_ahead
@@ -218,6 +222,7 @@ def cloud_grasps(
                 com,
                 instance_id,
                 cfg,
+                turns_deg[j],
             )
             tips = stack.T_world_tcp[:, 2, 3] - tip_ahead
             held = ends_top - tips >= cfg.min_pad_overlap

@@ -142,6 +142,11 @@ class GraspPlannerConfig:
       com_resolution: centre-of-mass distances within the same step of this size are tied
         too, and ordered by how far the contact normals turn from the closing axis (a grasp
         square to a box's faces before one turned 10° onto its edges).
+      square_tol_deg: a grasp whose closing axis turns more than this from a contact's surface
+        normal (for cloud grasps: from the footprint's sides) ranks after the square ones of its
+        top-down tie group, as the tight ones do (0 = no such tier). A pad closing at an angle
+        onto a flat face holds it by one edge: U-channels closed 11° or 15° off their faces
+        slipped in the lift (``rgbsq eval pick-physics --perception pipeline --only u_channel``).
       max_ranked: stop once this many valid grasps are found (exhaustive=True checks all).
     Observation check:
       cloud_check: keep a grasp only where the target's observed cloud has points between the
@@ -194,6 +199,7 @@ class GraspPlannerConfig:
     branch_tol_rad: float = 1.0
     top_down_tol: float = 0.02
     com_resolution: float = 0.005
+    square_tol_deg: float = 5.0
     max_ranked: int = 20
     exhaustive: bool = False
     cloud_check: bool = True
@@ -234,6 +240,7 @@ class GraspPlannerConfig:
             "branch_tol_rad": (0.05, 6.3),
             "top_down_tol": (0.0, 2.0),
             "com_resolution": (0.0, 0.1),
+            "square_tol_deg": (0.0, 90.0),
             "max_ranked": (1, 100000),
             "cloud_fallback_max_top": (0.0, 1.0),
         }

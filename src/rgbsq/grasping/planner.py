@@ -113,6 +113,7 @@ class GraspPlanner:
     name = "sq"
     uses_sq_obstacles = True
     offers_cloud_fallback = True  # the baselines' own candidates come from the cloud
+    ranks_square_first = True  # config.square_tol_deg's tier; the baselines rank as they were
 
     def __init__(
         self, config: GraspPlannerConfig | None = None, T_tool0_tcp: np.ndarray = T_TOOL0_TCP
@@ -203,14 +204,14 @@ class GraspPlanner:
         t = time.perf_counter()
         # grasps that open the fingers fully (width within opening_margin of the stroke) last
         # inside a tie group: see rgbsq.grasping.ranking
-        tight = (cands.width + cfg.opening_margin > cfg.gripper.stroke).astype(int)
         turn = contact_misalignment_deg(cands, {o.instance_id: o.sq for o in target_objs})
+        tier = self._tier(cands.width, turn)
         order = keep[
             rank(
                 cands.top_down[keep],
                 cands.com_distance[keep],
                 cfg.top_down_tol,
-                tight[keep],
+                tier[keep],
                 turn[keep],
                 cfg.com_resolution,
             )
@@ -253,11 +254,12 @@ class GraspPlanner:
             for k, v in fb_cands.rejected.items():
                 rejections[k] += v
             n_sampled += len(fb_cands) + sum(fb_cands.rejected.values())
+            fb_turn = np.zeros(len(fb_cands)) if fb_cands.turn_deg is None else fb_cands.turn_deg
             fb_order = rank(
                 fb_cands.top_down,
                 fb_cands.com_distance,
                 cfg.top_down_tol,
-                (fb_cands.width + cfg.opening_margin > cfg.gripper.stroke).astype(int),
+                self._tier(fb_cands.width, fb_turn),
                 np.zeros(len(fb_cands)),
                 cfg.com_resolution,
             )
@@ -287,7 +289,7 @@ class GraspPlanner:
             cands.top_down[vidx],
             cands.com_distance[vidx],
             cfg.top_down_tol,
-            tight[vidx],
+            tier[vidx],
             turn[vidx],
             cfg.com_resolution,
         )[: cfg.max_ranked]
@@ -308,6 +310,16 @@ class GraspPlanner:
             timings_ms=timings,
             notes=tuple(notes),
         )
+
+    def _tier(self, width: np.ndarray, turn_deg: np.ndarray) -> np.ndarray:
+        """(K,) int ranking tier inside a top-down tie group, lower first: +1 when the
+        fingers open fully (width + opening_margin > stroke, widths (K,) [m]), +1 when the
+        closing axis turns more than ``square_tol_deg`` off the faces (``turn_deg`` (K,))."""
+        cfg = self.config
+        tier = (np.asarray(width) + cfg.opening_margin > cfg.gripper.stroke).astype(int)
+        if self.ranks_square_first and cfg.square_tol_deg > 0.0:
+            tier += (np.asarray(turn_deg) > cfg.square_tol_deg).astype(int)
+        return tier
 
     def _check(
         self,

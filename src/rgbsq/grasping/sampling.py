@@ -34,6 +34,9 @@ class CandidateSet:
     T_world_tcp: (K, 4, 4); width, opening, top_down, com_distance: (K,) [m] / [-];
     contacts: (K, 2, 3) [m] the two contact points on the SQ surface;
     instance_id: (K,) int. rejected: counts of candidates dropped while sampling, per reason.
+    turn_deg: (K,) [deg] how far each closing axis turns from the object's faces, where the
+    sampler knows it (cloud grasps: from the footprint's sides); None: the planner measures it
+    on the SQ (:func:`rgbsq.grasping.planner.contact_misalignment_deg`).
     """
 
     T_world_tcp: np.ndarray
@@ -44,6 +47,7 @@ class CandidateSet:
     com_distance: np.ndarray
     instance_id: np.ndarray
     rejected: dict[str, int] = field(default_factory=dict)
+    turn_deg: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.width.shape[0])
@@ -82,7 +86,13 @@ class CandidateSet:
                 "instance_id",
             )
         ]
-        return CandidateSet(*cat, rejected)
+        turns = [s.turn_deg for s in sets if len(s)]  # an empty set knows no turn
+        turn = (
+            None
+            if not turns or any(t is None for t in turns)
+            else np.concatenate(turns).astype(float)
+        )
+        return CandidateSet(*cat, rejected, turn)
 
     def take(self, idx: np.ndarray) -> CandidateSet:
         return CandidateSet(
@@ -94,6 +104,7 @@ class CandidateSet:
             self.com_distance[idx],
             self.instance_id[idx],
             dict(self.rejected),
+            None if self.turn_deg is None else self.turn_deg[idx],
         )
 
 

@@ -52,6 +52,54 @@ def test_parts_of_parts_end_in_the_outermost_host():
     assert absorbed == {1: 3, 2: 3} and [f[0] for f in joined] == [3]
 
 
+def _u_on_its_side():
+    """A U-channel lying on its side near a wall, as the masks cut it: the plate fitted over
+    the U of its top faces (55 x 31 mm, 6 mm thick, top at 41 mm) with their points, and the
+    outer face of its base seen at an angle: a vertical sheet 11 mm off the plate's centre,
+    from 16 mm up to the plate's top (larger in SQ volume than the plate)."""
+    rng = np.random.default_rng(4)
+    plate = _box([0.0, 0.0, 0.038], [0.0275, 0.0155, 0.003])
+    tops = np.column_stack(
+        [rng.uniform(-0.027, 0.027, 600), rng.uniform(-0.015, 0.015, 600), np.full(600, 0.041)]
+    )
+    face = np.column_stack(
+        [rng.uniform(-0.027, 0.027, 300), np.full(300, -0.011), rng.uniform(0.016, 0.0405, 300)]
+    )
+    sheet = _box([0.0, -0.011, 0.025], [0.03, 0.005, 0.0155])
+    return plate, tops, sheet, face
+
+
+def test_a_face_hanging_from_a_plate_s_edge_joins_the_plate():
+    from rgbsq.grasping.parts import hanging_share
+
+    plate, tops, sheet, face = _u_on_its_side()
+    assert sheet.volume() > plate.volume()
+    assert hanging_share(plate, face) > 0.95
+    assert hanging_share(sheet, tops) == 0.0  # the plate's points do not hang from the sheet
+    joined, absorbed = absorb_parts([(1, plate, tops), (2, sheet, face)])
+    assert absorbed == {2: 1} and joined[0][1] is plate and len(joined[0][2]) == 900
+
+
+def test_an_object_tucked_under_a_plate_or_beside_it_does_not_hang_from_it():
+    from rgbsq.grasping.parts import hanging_share
+
+    plate, tops, _sheet, face = _u_on_its_side()
+    # the same face ending at the plate's bottom (35 mm): a box under the plate's edge
+    tucked = face.copy()
+    tucked[:, 2] = np.interp(tucked[:, 2], [0.016, 0.0405], [0.010, 0.035])
+    assert hanging_share(plate, tucked) == 0.0
+    # reaching the plate's top but beside its footprint: a neighbour
+    beside = face + np.array([0.0, -0.01, 0.0])
+    assert hanging_share(plate, beside) < 0.05
+    assert (
+        absorb_parts(
+            [(1, plate, tops), (2, _box([0, -0.011, 0.02], [0.03, 0.005, 0.01]), tucked)]
+        )[1]
+        == {}
+    )
+    assert hanging_share(plate, np.full((3, 3), np.nan)) == 0.0
+
+
 def test_joined_counts_add_the_parts_to_their_hosts():
     counts = {1: (100, 400), 2: (50, 60), 3: (10, 20)}
     assert joined_counts(counts, {2: 1}) == {1: (150, 460), 3: (10, 20)}

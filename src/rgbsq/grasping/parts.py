@@ -18,6 +18,17 @@ the container's inside (:func:`seen_through_share`): the rim takes them, and the
 evaluation: the rim of an upright mug was grasped alone, by its top millimetres, and the mug
 was flung off the table in the transfer. Objects stacked on each other do not join this way:
 the camera does not see the lower one through the upper one's top.
+
+A part may also hang from its host's edge: a U-channel lying on its side shows the U of its top
+faces (fitted as one plate over the whole U) and, seen at an angle, the outer face of its base
+(a second instance, a vertical sheet under the plate's edge). The two SQs interpenetrate, so
+neither can be pushed (each drag moves one into the other) and every grasp of the plate is
+judged against the sheet: in the graph evaluation that U-channel stayed in the bin with no grasp
+and no push, seed 0, in every run. When most of an instance's points lie inside another SQ's
+footprint and below its top, and they reach up to that top (:func:`hanging_share`), they are a
+face continuing the SQ's top edge downward: the host takes them, and the support step then
+completes the plate down to the floor. An object tucked under another ends at the upper one's
+bottom, below its top by the upper object's thickness, and does not join.
 """
 
 from __future__ import annotations
@@ -63,6 +74,28 @@ def seen_through_share(sq: Superquadric, points: np.ndarray, camera_position: np
     return float(np.count_nonzero(sq.implicit(crossing) < 0.0)) / len(pts)
 
 
+def hanging_share(
+    sq: Superquadric, points: np.ndarray, top_tol: float = 0.002, inside_tol: float = 0.004
+) -> float:
+    """Share of ``points`` (N, 3) world [m] that hang from ``sq``: inside its footprint (the
+    point lowered or raised to the SQ's centre height lies within ``inside_tol`` [m] of it, or
+    inside) and below its top. 0 unless the points reach up to within ``top_tol`` [m] of the
+    SQ's top and below its bottom (a face of the same object, continuing the SQ's top edge
+    down past it); 0 for no points."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        return 0.0
+    z_mesh = sq.mesh(24)[0][:, 2]
+    top, bottom = float(z_mesh.max()), float(z_mesh.min())
+    if pts[:, 2].max() < top - top_tol or pts[:, 2].min() >= bottom:
+        return 0.0
+    lifted = pts.copy()
+    lifted[:, 2] = float(sq.translation[2])
+    under = (sq.radial_distance(lifted) <= inside_tol) & (pts[:, 2] <= top + top_tol)
+    return float(np.mean(under))
+
+
 def absorb_parts(
     fits: Sequence[Fit],
     inside_tol: float = 0.004,
@@ -73,7 +106,8 @@ def absorb_parts(
 
     fits: (instance_id, SQ world, measured cloud (N, 3) world [m]). An instance is a part when
     at least ``min_share`` of its points lie within ``inside_tol`` [m] of the SQ of an instance
-    with a larger SQ volume, or (with ``camera_position``, (3,) world [m]) lie below another
+    with a larger SQ volume, hang from another SQ's edge (:func:`hanging_share`: a side face
+    cut off at the crease), or (with ``camera_position``, (3,) world [m]) lie below another
     SQ and are seen through it (:func:`seen_through_share`: the inside of an open container
     under its rim). The host with the largest share wins; a host that is itself a part passes
     its parts on. Hosts keep their SQ; their cloud gains the parts' points. Order is kept.
@@ -91,6 +125,7 @@ def absorb_parts(
             if i == j:
                 continue
             share = share_inside(sq_i, cloud_j, inside_tol) if volumes[i] > volumes[j] else 0.0
+            share = max(share, hanging_share(sq_i, cloud_j, inside_tol=inside_tol))
             if camera_position is not None:
                 share = max(share, seen_through_share(sq_i, cloud_j, camera_position))
             if share >= best_share:

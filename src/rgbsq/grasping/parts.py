@@ -26,9 +26,10 @@ neither can be pushed (each drag moves one into the other) and every grasp of th
 judged against the sheet: in the graph evaluation that U-channel stayed in the bin with no grasp
 and no push, seed 0, in every run. When most of an instance's points lie inside another SQ's
 footprint and below its top, and they reach up to that top (:func:`hanging_share`), they are a
-face continuing the SQ's top edge downward: the host takes them, and the support step then
-completes the plate down to the floor. An object tucked under another ends at the upper one's
-bottom, below its top by the upper object's thickness, and does not join.
+face continuing the SQ's top edge downward, and the host takes them: one object, which a push
+can move (in the next graph run that U-channel was pushed off the corner and picked). An object
+tucked under another ends at the upper one's bottom, below its top by the upper object's
+thickness, and does not join.
 """
 
 from __future__ import annotations

@@ -80,8 +80,9 @@ def test_support_plane_removed_but_top_face_kept() -> None:
 
 def test_a_plane_holding_almost_the_whole_cloud_is_the_object_s_own_face() -> None:
     """An upright U-channel seen from above: its inner floor (48 x 30 mm) and 5 % of points on
-    its walls above it. The floor is not a residue under the object: it stays, with or without
-    the walls' points; with a tenth of the cloud on it, it is one (and goes)."""
+    its walls above it. The floor is not a residue under the object and stays (without the cap,
+    max_fraction = 1, it went and left the walls' 50 points); a floor under an object holding
+    12 % of the cloud is a residue and still goes."""
     rng = np.random.default_rng(3)
     floor = np.column_stack(
         [
@@ -100,9 +101,7 @@ def test_a_plane_holding_almost_the_whole_cloud_is_the_object_s_own_face() -> No
     channel = np.vstack([floor, walls])
     assert len(remove_support_plane(channel, up=[0, 0, -1.0], distance=0.002)) == len(channel)
     assert len(remove_support_plane(channel, up=[0, 0, -1.0], max_fraction=1.0)) == len(walls)
-    residue = np.vstack(
-        [_object(), floor[:400] + np.array([0.0, 0.0, 0.021])]
-    )  # 12 % of the cloud
+    residue = np.vstack([_object(), floor[:400] + np.array([0.0, 0.0, 0.021])])
     assert len(remove_support_plane(residue, up=[0, 0, -1.0], distance=0.002)) < 3100
 
 

@@ -91,12 +91,9 @@ def test_an_object_tucked_under_a_plate_or_beside_it_does_not_hang_from_it():
     # reaching the plate's top but beside its footprint: a neighbour
     beside = face + np.array([0.0, -0.01, 0.0])
     assert hanging_share(plate, beside) < 0.05
-    assert (
-        absorb_parts(
-            [(1, plate, tops), (2, _box([0, -0.011, 0.02], [0.03, 0.005, 0.01]), tucked)]
-        )[1]
-        == {}
-    )
+    box_under = _box([0.0, -0.011, 0.02], [0.03, 0.005, 0.01])
+    _joined, absorbed = absorb_parts([(1, plate, tops), (2, box_under, tucked)])
+    assert absorbed == {}
     assert hanging_share(plate, np.full((3, 3), np.nan)) == 0.0
 
 

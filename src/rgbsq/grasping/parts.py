@@ -75,20 +75,30 @@ def seen_through_share(sq: Superquadric, points: np.ndarray, camera_position: np
     return float(np.count_nonzero(sq.implicit(crossing) < 0.0)) / len(pts)
 
 
+def z_extent(sq: Superquadric) -> tuple[float, float]:
+    """(lowest, highest) z [m] of ``sq``'s surface (its 24-step mesh)."""
+    z = sq.mesh(24)[0][:, 2]
+    return float(z.min()), float(z.max())
+
+
 def hanging_share(
-    sq: Superquadric, points: np.ndarray, top_tol: float = 0.002, inside_tol: float = 0.004
+    sq: Superquadric,
+    points: np.ndarray,
+    top_tol: float = 0.002,
+    inside_tol: float = 0.004,
+    sq_z_extent: tuple[float, float] | None = None,
 ) -> float:
     """Share of ``points`` (N, 3) world [m] that hang from ``sq``: inside its footprint (the
     point lowered or raised to the SQ's centre height lies within ``inside_tol`` [m] of it, or
     inside) and below its top. 0 unless the points reach up to within ``top_tol`` [m] of the
     SQ's top and below its bottom (a face of the same object, continuing the SQ's top edge
-    down past it); 0 for no points."""
+    down past it); 0 for no points. ``sq_z_extent``: :func:`z_extent` of ``sq`` when the caller
+    has it (it costs a mesh)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) == 0:
         return 0.0
-    z_mesh = sq.mesh(24)[0][:, 2]
-    top, bottom = float(z_mesh.max()), float(z_mesh.min())
+    bottom, top = z_extent(sq) if sq_z_extent is None else sq_z_extent
     if pts[:, 2].max() < top - top_tol or pts[:, 2].min() >= bottom:
         return 0.0
     lifted = pts.copy()
@@ -119,6 +129,7 @@ def absorb_parts(
         )
     fits = list(fits)
     volumes = [sq.volume() for _i, sq, _c in fits]
+    extents = [z_extent(sq) for _i, sq, _c in fits]
     host_of: dict[int, int] = {}
     for j, (_id_j, _sq_j, cloud_j) in enumerate(fits):
         best, best_share = None, min_share
@@ -126,7 +137,8 @@ def absorb_parts(
             if i == j:
                 continue
             share = share_inside(sq_i, cloud_j, inside_tol) if volumes[i] > volumes[j] else 0.0
-            share = max(share, hanging_share(sq_i, cloud_j, inside_tol=inside_tol))
+            hanging = hanging_share(sq_i, cloud_j, inside_tol=inside_tol, sq_z_extent=extents[i])
+            share = max(share, hanging)
             if camera_position is not None:
                 share = max(share, seen_through_share(sq_i, cloud_j, camera_position))
             if share >= best_share:

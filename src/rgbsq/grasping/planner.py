@@ -202,8 +202,8 @@ class GraspPlanner:
         keep = np.nonzero(passes)[0]
 
         t = time.perf_counter()
-        # grasps that open the fingers fully (width within opening_margin of the stroke) last
-        # inside a tie group: see rgbsq.grasping.ranking
+        # inside a tie group, grasps that open the fingers fully (width within opening_margin
+        # of the stroke) or close turned off the faces come last (_tier, rgbsq.grasping.ranking)
         turn = contact_misalignment_deg(cands, {o.instance_id: o.sq for o in target_objs})
         tier = self._tier(cands.width, turn)
         order = keep[

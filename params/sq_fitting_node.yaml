@@ -13,6 +13,10 @@ sq_fitting_node:
     # development machine: rgbsq bench fit 101.2 ms per instance with 2, 143.5 with 1
     # (rgbsq bench fit --json --refine-workers N)
     refine_workers: 2
+    # the network's second look: it also predicts from each cloud turned by this angle about
+    # the viewing ray, and the refinement screens both guesses [deg]; 0 = one look (see README,
+    # "Fitting": eval fit and bench fit with and without it)
+    second_look_deg: 90.0
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's
     # graph asks through the fit_superquadrics service instead (results are published either way)

@@ -75,6 +75,18 @@ class SqFittingNode(Node):
                 integer_range=[IntegerRange(from_value=1, to_value=16, step=1)],
             ),
         )
+        self.declare_parameter(
+            "second_look_deg",
+            90.0,
+            _descriptor(
+                "the network also predicts from each cloud turned by this angle about the "
+                "viewing ray and the refinement screens both guesses [deg]; 0: one look "
+                "(faster, less robust)",
+                floating_point_range=[
+                    FloatingPointRange(from_value=0.0, to_value=359.0, step=0.0)
+                ],
+            ),
+        )
         self.declare_parameter("publish_markers", True, _descriptor("publish RViz SQ meshes"))
         self.declare_parameter(
             "subscribe_clouds",
@@ -130,6 +142,7 @@ class SqFittingNode(Node):
                     min_points=self.get_parameter("min_points").value,
                     max_extent=self.get_parameter("max_extent_m").value,
                     refine_workers=self.get_parameter("refine_workers").value,
+                    second_look_deg=self.get_parameter("second_look_deg").value,
                 )
             )
         return self._fitters[method]
@@ -146,7 +159,10 @@ class SqFittingNode(Node):
                 return SetParametersResult(successful=False, reason="max_extent_m in 0.01..5")
             if param.name == "refine_workers" and not 1 <= param.value <= 16:
                 return SetParametersResult(successful=False, reason="refine_workers in 1..16")
-        if any(p.name in ("min_points", "max_extent_m", "refine_workers") for p in params):
+            if param.name == "second_look_deg" and not 0.0 <= param.value <= 359.0:
+                return SetParametersResult(successful=False, reason="second_look_deg in 0..359")
+        rebuild = ("min_points", "max_extent_m", "refine_workers", "second_look_deg")
+        if any(p.name in rebuild for p in params):
             self._fitters.clear()  # rebuilt with the new values on next use
         return SetParametersResult(successful=True)
 

@@ -8,7 +8,7 @@ from rgbsq.errors import ConfigError, MissingResourceError
 from rgbsq.fitting import dataset_synth as ds
 from rgbsq.fitting.network import NetConfig, SQNet
 from rgbsq.fitting.pipeline import FitterConfig, SceneFitter, view_frame
-from rgbsq.metrics import mte_mm
+from rgbsq.metrics import mte_mm, sq_errors
 from rgbsq.sq import Superquadric
 
 torch.set_num_threads(1)
@@ -189,3 +189,64 @@ def test_refine_workers_run_instances_side_by_side_with_blas_on_one_thread(model
         FitterConfig(method="no_post", checkpoint_dir=str(model_dir), refine_workers=1)
     )._for_each(order.append, 3)
     assert order == [0, 1, 2]
+
+
+def _turn_z(deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_second_look_turns_the_cloud_about_the_ray_and_its_guess_back(model_dir):
+    # a stand-in network: far off on the cloud as seen, exact on the cloud turned by 60° about
+    # the viewing ray (in that turned frame). Only a second look turned back by the same angle
+    # (60° is no symmetry of the SQ, nor a turn among the hypotheses) starts the refinement at
+    # the true SQ; one LM step each keeps the fits near their starts.
+    objs, clouds, gts, _ = _scene()
+    k = max(clouds, key=lambda i: len(clouds[i]))
+    pts = clouds[k]
+    gt = Superquadric(
+        scales=objs[k].scales,
+        shapes=objs[k].shapes,
+        rotation=gts[k][:3, :3],
+        translation=gts[k][:3, 3],
+    )
+    T_fv = view_frame(pts, np.zeros(3))  # the pipeline's view frame of this cloud
+    gt_view = gt.transformed(np.linalg.inv(T_fv))
+    R = _turn_z(60.0)
+    calls: list[int] = []
+
+    def network(batch: list[np.ndarray]) -> list[Superquadric]:
+        calls.append(len(batch))
+        far = Superquadric(
+            scales=[0.01, 0.01, 0.01],
+            shapes=[1.0, 1.0],
+            rotation=np.eye(3),
+            translation=batch[0].mean(axis=0) + np.array([0.08, 0.0, 0.0]),
+        )
+        turned = gt_view.replace(
+            rotation=R @ gt_view.rotation, translation=R @ gt_view.translation
+        )
+        return [far] + [turned] * (len(batch) - 1)
+
+    err = {}
+    for deg in (0.0, 60.0):
+        cfg = FitterConfig(
+            method="full",
+            checkpoint_dir=str(model_dir),
+            second_look_deg=deg,
+            pca_starts=False,
+            screen_iterations=1,
+            polish_iterations=1,
+        )
+        fitter = SceneFitter(cfg)
+        fitter._network = network
+        (fit,) = fitter.fit_instances([(k, pts, None)])
+        assert fit.error is None, fit.error
+        e = sq_errors(fit.superquadric, gt)
+        err[deg] = (e.mte_mm, e.mre_deg)
+    assert calls == [1, 2]  # one batch, the second looks after the first
+    assert err[60.0][0] < 2.0 and err[60.0][1] < 3.0, err
+    assert err[0.0][0] > 10.0, err
+    for bad in (-1.0, 360.0, float("nan")):
+        with pytest.raises(ConfigError, match="second_look_deg"):
+            FitterConfig(second_look_deg=bad)

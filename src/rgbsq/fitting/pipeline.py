@@ -17,6 +17,14 @@
    the best 3 polished; the other instances' clouds (and ``context``) mark occluded SQ
    samples. ``no_post`` skips both.
 
+   **Second look** (``second_look_deg``, 90° by default): the network also predicts from each
+   cloud turned about the viewing ray (same batch), and that prediction, turned back, adds its
+   own hypotheses to the screening. The network is not equivariant to that roll, so the
+   second guess is a fresh one: where the first led the refinement into a wrong minimum, the
+   partial-aware cost, which does prefer the right SQ, can pick the second. Cases seen on the
+   stacked unseen set: fits with 2 300 mm² Chamfer whose cost on their own cloud was 5x that
+   of the true SQ (model card, "Second look").
+
 Pre-processing keeps every piece of a cloud after statistical outlier removal (an occluder
 often splits an object in two; ``keep_largest_cluster`` restores the DBSCAN largest-cluster
 step of :func:`rgbsq.fitting.preprocess.preprocess_cloud`).
@@ -93,6 +101,9 @@ class FitterConfig:
     pca_all_depths: bool = False
     pca_all_shapes: bool = False  # also the fitter's fixed shape seeds (0.3, 0.3), (0.3, 1)
     pca_starts: bool = True  # add the optimisation fitter's 2 view-aligned PCA starts
+    # the network's second look: the cloud turned by this angle about the viewing ray [deg]
+    # (0: one look; see the module docstring)
+    second_look_deg: float = 90.0
     # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
     use_occluders: bool = True
     # preprocess: keep only the largest DBSCAN cluster (drops pieces of an object split by an
@@ -107,6 +118,8 @@ class FitterConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.refine_workers, int) or self.refine_workers < 1:
             raise ConfigError(f"refine_workers must be an int >= 1, got {self.refine_workers!r}")
+        if not (np.isfinite(self.second_look_deg) and 0.0 <= self.second_look_deg < 360.0):
+            raise ConfigError(f"second_look_deg must be in [0, 360), got {self.second_look_deg!r}")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.max_raw_points < 0 or 0 < self.max_raw_points < 2 * self.refine_points:
@@ -213,6 +226,24 @@ class SceneFitter:
         )
         return res.points, None
 
+    def _looks(
+        self, clouds: list[np.ndarray]
+    ) -> tuple[list[Superquadric], list[Superquadric | None]]:
+        """Network SQs of view-frame clouds (n, 3) and their second looks (None each when off
+        or unused), from one batch: the second-look clouds are turned by R_z(second_look_deg)
+        about the viewing ray (the view frame's z axis) and their SQs turned back."""
+        cfg = self.config
+        if not cfg.second_look_deg or cfg.method == "no_post":
+            return self._network(clouds), [None] * len(clouds)
+        a = np.radians(cfg.second_look_deg)
+        R_turn = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
+        out = self._network(list(clouds) + [c @ R_turn.T for c in clouds])
+        back = [
+            q.replace(rotation=R_turn.T @ q.rotation, translation=R_turn.T @ q.translation)
+            for q in out[len(clouds) :]
+        ]
+        return out[: len(clouds)], back
+
     def _network(self, clouds: list[np.ndarray]) -> list[Superquadric]:
         import torch
 
@@ -235,8 +266,10 @@ class SceneFitter:
         cloud: np.ndarray,
         timings: dict[str, float],
         occluders: np.ndarray | None = None,
+        second: Superquadric | None = None,
     ):
-        """ICP, then the partial-aware 11-parameter refinement started from the ICP result.
+        """ICP, then the partial-aware 11-parameter refinement started from the ICP result
+        (and from ``second``, the network's second look, when given: its own hypotheses join).
 
         The refinement is :func:`optim_fitter.fit_superquadric` with ``init`` (what
         :func:`refine.refine_superquadric` runs) called directly to cap the points used.
@@ -275,7 +308,8 @@ class SceneFitter:
             inits=(
                 network_hypotheses(
                     sq,
-                    extra=(
+                    extra=(() if second is None else tuple(network_hypotheses(second)))
+                    + tuple(
                         partial_starts(
                             cloud,
                             shapes=sq.shapes,
@@ -370,10 +404,11 @@ class SceneFitter:
         scene_pts = [r[2] @ r[3][:3, :3].T + r[3][:3, 3] for r in ready]
         extra = [np.asarray(c, dtype=float).reshape(-1, 3) for c in context]
         sqs: list[Superquadric] = []
+        seconds: list[Superquadric | None] = [None] * len(ready)
         if ready and self._net is not None:
             t0 = time.perf_counter()
             try:
-                sqs = self._network([r[2] for r in ready])
+                sqs, seconds = self._looks([r[2] for r in ready])
             except Exception as exc:  # every instance of the batch gets the error
                 for pos, iid, _, _, n_raw, timings in ready:
                     results[pos] = InstanceFit(
@@ -407,7 +442,7 @@ class SceneFitter:
                     sq = sqs[k]
                     if cfg.method != "no_post":
                         d = dense.get(pos)
-                        sq = self._post(sq, cloud if d is None else d, timings, occ)
+                        sq = self._post(sq, cloud if d is None else d, timings, occ, seconds[k])
                 d = np.abs(sq.radial_distance(cloud))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
                 results[pos] = InstanceFit(

@@ -7,8 +7,9 @@
 2. pre-processing (support plane + outlier removal + FPS, :mod:`rgbsq.fitting.preprocess`);
    ``no_pre`` only drops non-finite rows and sub-samples at random;
 3. the network, **batched over all instances of the scene**, in a view-aligned frame (origin
-   at the camera, z towards the cloud centroid: the frame the network was trained in; the roll
-   about z is irrelevant because training rolls the camera at random);
+   at the camera, z towards the cloud centroid: the frame the network was trained in; any roll
+   about z is a valid input, because training rolls the camera at random, though the network's
+   guesses differ between rolls: see the second look below);
 4. post-processing: rigid ICP of the SQ surface to the cloud (:func:`refine.icp_refine`), then
    the partial-aware 11-parameter refinement (:mod:`rgbsq.fitting.optim_fitter`): the ICP'd
    network SQ and the guesses its parameter ambiguities make equally plausible
@@ -22,8 +23,8 @@
    own hypotheses to the screening. The network is not equivariant to that roll, so the
    second guess is a fresh one: where the first led the refinement into a wrong minimum, the
    partial-aware cost, which does prefer the right SQ, can pick the second. Cases seen on the
-   stacked unseen set: fits with 2 300 mm² Chamfer whose cost on their own cloud was 5x that
-   of the true SQ (model card, "Second look").
+   stacked unseen set: fits with 2 300 mm² Chamfer whose cost on their own cloud was about 5x
+   that of the true SQ (model card, "Second look").
 
 Pre-processing keeps every piece of a cloud after statistical outlier removal (an occluder
 often splits an object in two; ``keep_largest_cluster`` restores the DBSCAN largest-cluster

@@ -193,6 +193,33 @@ def test_a_cube_is_closed_square_to_its_faces():
     assert turn.min() < 1.0 and np.any((turn > 5.0) & (cands.top_down > 0.999))
 
 
+def test_a_cube_fitted_as_a_diamond_section_is_closed_across_its_faces():
+    """The fitter may give a cube's section as a rhombus (ε2 near 2, its x and y axes on the
+    corners: the cube turned 45° in the SQ frame). Closing along those axes meets two vertical
+    edges (in the graph evaluation such a cube slipped out of the pads in the lift); the
+    sampling also closes along the faces' normals, and those square grasps rank first. With
+    ``pointy_eps`` 2 (never pointed) every top-down grasp closes corner to corner."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("z", 25, degrees=True).as_matrix()
+    cube = Superquadric(np.full(3, 0.0225), np.array([0.1, 0.1]), R, np.array([0.5, 0.0, 0.0225]))
+    R_fit = R @ Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    fit = Superquadric(
+        np.array([0.0314, 0.0314, 0.022]), np.array([0.16, 1.97]), R_fit, cube.translation
+    )
+    obj = SceneObject(1, fit, observed_cloud(cube, np.random.default_rng(0)))
+
+    def off_faces_deg(g) -> float:
+        x = g.T_world_tcp[:3, 0]
+        return float(np.degrees(np.arccos(min(1.0, max(abs(x @ R[:, 0]), abs(x @ R[:, 1]))))))
+
+    best = GraspPlanner(GraspPlannerConfig(exhaustive=True)).plan([obj], BASE, demo_bin()).best
+    assert off_faces_deg(best) < 1.0 and best.width == pytest.approx(0.045, abs=0.002)
+    cfg = GraspPlannerConfig(exhaustive=True, pointy_eps=2.0)
+    ranked = GraspPlanner(cfg).plan([obj], BASE, demo_bin()).ranked
+    assert ranked and all(off_faces_deg(g) > 44.0 for g in ranked if g.top_down > 0.999)
+
+
 def _turns_of_ranked(planner, objects, ranked) -> np.ndarray:
     """(K,) [deg] the planner's contact misalignment of each ranked grasp, looked up among its
     sampled candidates by pose."""

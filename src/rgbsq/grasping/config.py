@@ -101,6 +101,9 @@ class GraspPlannerConfig:
       sym_eps, sym_scale_tol: ε2 within sym_eps of 1 and |a1 − a2| below sym_scale_tol·max(a1, a2)
         make the SQ axisymmetric: the closing direction then also turns about its z axis.
       sym_step_deg: step of that turn.
+      pointy_eps: ε2 above this points the SQ's section at its x and y axes (a rhombus at 2,
+        how a box is fitted when turned 45° in its frame): closing along those axes meets
+        corners, so the sampling also closes along the normals of the section's faces.
       opening_margin: the fingers open to width + opening_margin, at most the stroke.
       min_opening_margin: an SQ width is graspable while width + min_opening_margin ≤ stroke
         (wider: "too_wide"); between the two margins the fingers open fully.
@@ -177,6 +180,7 @@ class GraspPlannerConfig:
     sym_eps: float = 0.1
     sym_scale_tol: float = 0.1
     sym_step_deg: float = 22.5
+    pointy_eps: float = 1.5
     opening_margin: float = 0.010
     min_opening_margin: float = 0.004
     palm_clearance: float = 0.005
@@ -219,6 +223,7 @@ class GraspPlannerConfig:
             "sym_eps": (0.0, 1.0),
             "sym_scale_tol": (0.0, 1.0),
             "sym_step_deg": (1.0, 90.0),
+            "pointy_eps": (1.0, 2.0),
             "opening_margin": (0.0, 0.05),
             "finger_clearance": (0.0, 0.02),
             "min_opening_margin": (0.0, 0.05),

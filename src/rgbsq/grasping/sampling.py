@@ -1,12 +1,14 @@
 """Antipodal grasp candidates from one superquadric (hidden-superquadrics style, Wu et al. 2023).
 
 For every closing direction ``d`` through the SQ (its principal axes; for an axisymmetric SQ
-also directions turned about its z axis; for a sphere-like SQ a spread of directions) and every
-grasp line offset (slides along axes whose faces are flat, ε < ``flat_eps``), the grasp line is
-intersected with the SQ to get the width and the two contacts. The gripper then spins about
-``d`` (``spin_step_deg``, plus the spin that makes the approach as vertical as possible) and is
-placed at up to ``n_depths`` depths: deep enough that the pads overlap the object by
-``min_pad_overlap``, shallow enough that the palm stays ``palm_clearance`` from the surface.
+also directions turned about its z axis; for a sphere-like SQ a spread of directions; for a
+section pointed at its axes, ε2 > ``pointy_eps``, also the normals of its near-flat faces)
+and every grasp line offset (slides along axes whose faces are flat, ε < ``flat_eps``), the
+grasp line is intersected with the SQ to get the width and the two contacts. The gripper then
+spins about ``d`` (``spin_step_deg``, plus the spin that makes the approach as vertical as
+possible) and is placed at up to ``n_depths`` depths: deep enough that the pads overlap the
+object by ``min_pad_overlap``, shallow enough that the palm stays ``palm_clearance`` from the
+surface.
 
 Everything is vectorised over candidates; :class:`CandidateSet` holds plain arrays.
 """
@@ -174,6 +176,12 @@ def closing_lines(sq: Superquadric, cfg: GraspPlannerConfig) -> tuple[np.ndarray
         lines.append((eye[0], ([2] if flat1 else []) + ([1] if flat2 else [])))
         lines.append((eye[1], ([2] if flat1 else []) + ([0] if flat2 else [])))
         lines.append((eye[2], [0, 1] if flat1 else []))
+        if e2 > cfg.pointy_eps:
+            # a section pointed at its x and y axes (near a rhombus at ε2 = 2: a box fitted
+            # turned 45°): the axes close on its corners, so also close along its faces' normals
+            for s in (1.0, -1.0):
+                n = np.array([1.0 / a[0], s / a[1], 0.0])
+                lines.append((n / np.linalg.norm(n), []))
     dirs_out, offs_out = [], []
     for d, slide_axes in lines:
         offs = _offsets(slide_axes, a, cfg)

@@ -14,9 +14,10 @@ sq_fitting_node:
     # (rgbsq bench fit --json --refine-workers N)
     refine_workers: 2
     # the network's second look: it also predicts from each cloud turned by this angle about
-    # the viewing ray, and the refinement screens both guesses [deg]; 0 = one look (see README,
-    # "Fitting": eval fit and bench fit with and without it)
-    second_look_deg: 90.0
+    # the viewing ray, and the refinement screens both guesses [deg]; 0 = one look. 90 lowers
+    # the eval fit means but made the cell's fitting 1.35x (ideal) to 2x (tof) slower per
+    # round for no gain in picks (src/rgbsq/models/MODEL_CARD.md, "Second look")
+    second_look_deg: 0.0
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's
     # graph asks through the fit_superquadrics service instead (results are published either way)

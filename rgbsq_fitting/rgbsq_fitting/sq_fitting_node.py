@@ -77,11 +77,11 @@ class SqFittingNode(Node):
         )
         self.declare_parameter(
             "second_look_deg",
-            90.0,
+            0.0,
             _descriptor(
                 "the network also predicts from each cloud turned by this angle about the "
                 "viewing ray and the refinement screens both guesses [deg]; 0: one look "
-                "(faster, less robust)",
+                "(the default: faster in the cell, where the second look gained no picks)",
                 floating_point_range=[
                     FloatingPointRange(from_value=0.0, to_value=359.0, step=0.0)
                 ],

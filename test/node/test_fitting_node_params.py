@@ -39,10 +39,10 @@ def test_a_refused_value_keeps_the_loaded_fitter(fitting_node):
 
 
 def test_second_look_reaches_the_fitter_and_out_of_range_values_are_refused(fitting_node):
-    assert fitting_node._fitter("full").config.second_look_deg == 90.0  # the declared default
+    assert fitting_node._fitter("full").config.second_look_deg == 0.0  # the declared default
     for bad in (-1.0, 360.0):
         (result,) = fitting_node.set_parameters([Parameter("second_look_deg", value=bad)])
         assert not result.successful
-    (result,) = fitting_node.set_parameters([Parameter("second_look_deg", value=0.0)])
+    (result,) = fitting_node.set_parameters([Parameter("second_look_deg", value=90.0)])
     assert result.successful
-    assert fitting_node._fitter("full").config.second_look_deg == 0.0  # rebuilt with it
+    assert fitting_node._fitter("full").config.second_look_deg == 90.0  # rebuilt with it

@@ -72,6 +72,7 @@ def _eval_fit(args: argparse.Namespace) -> int:
         max_optim=args.max_optim,
         workers=args.workers,
         placement=args.placement,
+        second_look_deg=args.second_look_deg,
     )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
@@ -81,7 +82,10 @@ def _bench_fit(args: argparse.Namespace) -> int:
     from rgbsq.fitting.bench import run_bench
 
     result = run_bench(
-        n_scenes=args.n_scenes, checkpoint_dir=args.models, refine_workers=args.refine_workers
+        n_scenes=args.n_scenes,
+        checkpoint_dir=args.models,
+        refine_workers=args.refine_workers,
+        second_look_deg=args.second_look_deg,
     )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
@@ -133,6 +137,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--png", default="runs/eval_fit.png")
     ev.add_argument("--workers", type=int, default=2, help="parallel (method, split) jobs")
     ev.add_argument("--placement", **PLACEMENT_ARG)
+    ev.add_argument(
+        "--second-look-deg",
+        type=float,
+        default=0.0,
+        help="the network methods' second look (FitterConfig.second_look_deg; 0: off)",
+    )
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_eval_fit)
 
@@ -146,5 +156,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="instances refined at once (default: FitterConfig.refine_workers; 1: one after "
         "the other)",
+    )
+    be.add_argument(
+        "--second-look-deg",
+        type=float,
+        default=None,
+        help="the full method's second look (default: FitterConfig.second_look_deg; 0: off)",
     )
     be.set_defaults(func=_bench_fit)

@@ -58,12 +58,16 @@ def run_bench(
     checkpoint_dir: str | None = None,
     n_optim: int = 10,
     refine_workers: int | None = None,
+    second_look_deg: float | None = None,
 ) -> dict:
-    """Run the benchmark; returns the ``--json`` dict (``refine_workers``: the full
-    method's :attr:`FitterConfig.refine_workers`, None for its default; echoed in the result)."""
+    """Run the benchmark; returns the ``--json`` dict (``refine_workers``,
+    ``second_look_deg``: the full method's :class:`FitterConfig` values, None for its
+    defaults; echoed in the result)."""
     scenes = bench_scenes(n_scenes)
-    workers = {} if refine_workers is None else {"refine_workers": refine_workers}
-    full = SceneFitter(FitterConfig(method="full", checkpoint_dir=checkpoint_dir, **workers))
+    options = {} if refine_workers is None else {"refine_workers": refine_workers}
+    if second_look_deg is not None:
+        options["second_look_deg"] = second_look_deg
+    full = SceneFitter(FitterConfig(method="full", checkpoint_dir=checkpoint_dir, **options))
     net_only = SceneFitter(FitterConfig(method="no_post", checkpoint_dir=checkpoint_dir))
     optim = SceneFitter(FitterConfig(method="optim_only", checkpoint_dir=checkpoint_dir))
     stages: dict[str, list[float]] = {
@@ -95,4 +99,5 @@ def run_bench(
     out["n_scenes"] = len(scenes)
     out["threads"] = full.config.threads
     out["refine_workers"] = full.config.refine_workers
+    out["second_look_deg"] = full.config.second_look_deg
     return out

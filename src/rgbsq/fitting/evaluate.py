@@ -69,17 +69,23 @@ def evaluate_method(
     noise_mm: float = NOISE_MM,
     seed: int = 0,
     threads: int = 2,
+    second_look_deg: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """Per-pair errors (n, 3) = (mRE deg, mTE mm, mCD mm^2), NaN rows for failed fits, in the
     order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); and the
     mean fit time per instance [ms]. ``threads``: torch threads and refinement threads
-    (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1."""
+    (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1.
+    ``second_look_deg``: :attr:`FitterConfig.second_look_deg` of the network methods."""
     from rgbsq.metrics import sq_errors
     from rgbsq.sq import Superquadric
 
     fitter = SceneFitter(
         FitterConfig(
-            method=method, checkpoint_dir=checkpoint_dir, threads=threads, refine_workers=threads
+            method=method,
+            checkpoint_dir=checkpoint_dir,
+            threads=threads,
+            refine_workers=threads,
+            second_look_deg=second_look_deg,
         )
     )
     rng = np.random.default_rng(seed)
@@ -141,12 +147,14 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
 
     from rgbsq.errors import MissingResourceError
 
-    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement = args
+    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look = args
     torch.set_num_threads(1)
     data = load_eval_set(n_unseen, n_seen, placement=placement)[split]
     cap = max_optim if method == "optim_only" else None
     try:
-        errs, ms = evaluate_method(method, data, checkpoint_dir, max_pairs=cap, threads=1)
+        errs, ms = evaluate_method(
+            method, data, checkpoint_dir, max_pairs=cap, threads=1, second_look_deg=second_look
+        )
     except MissingResourceError as exc:
         return (method, split), {"missing": str(exc)}
     index = subset_index(len(data), cap) if cap is not None else np.arange(len(data))
@@ -237,8 +245,11 @@ def run_eval(
     max_optim: int = 50,
     workers: int = 2,
     placement: str = "stacked",
+    second_look_deg: float = 0.0,
 ) -> dict:
     """Evaluate ``methods`` (default all of METHODS); returns the ``--json`` dict.
+
+    ``second_look_deg``: the network methods' :attr:`FitterConfig.second_look_deg` (echoed).
 
     ``placement``: how the evaluation scenes' clutter is made
     (:func:`rgbsq.fitting.dataset_synth.random_scene`); ``"overlapping"`` gives the set the
@@ -249,7 +260,7 @@ def run_eval(
     sets = load_eval_set(n_unseen, n_seen, progress=progress, placement=placement)
     todo = methods or list(METHODS)
     jobs = [
-        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement)
+        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look_deg)
         for m in todo
         for split in ("seen", "unseen")
     ]
@@ -281,6 +292,7 @@ def run_eval(
     out["n_pairs"] = {k: len(v) for k, v in sets.items()}
     out["noise_mm"] = NOISE_MM
     out["placement"] = placement
+    out["second_look_deg"] = second_look_deg
     out["clutter_overlap"] = {k: clutter_overlap(v) for k, v in sets.items()}
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if png:

@@ -18,13 +18,16 @@
    the best 3 polished; the other instances' clouds (and ``context``) mark occluded SQ
    samples. ``no_post`` skips both.
 
-   **Second look** (``second_look_deg``, 90° by default): the network also predicts from each
-   cloud turned about the viewing ray (same batch), and that prediction, turned back, adds its
-   own hypotheses to the screening. The network is not equivariant to that roll, so the
-   second guess is a fresh one: where the first led the refinement into a wrong minimum, the
-   partial-aware cost, which does prefer the right SQ, can pick the second. Cases seen on the
-   stacked unseen set: fits with 2 300 mm² Chamfer whose cost on their own cloud was about 5x
-   that of the true SQ (model card, "Second look").
+   **Second look** (``second_look_deg``, off by default; 90° is the measured setting): the
+   network also predicts from each cloud turned about the viewing ray (same batch), and that
+   prediction, turned back, adds its own hypotheses to the screening. The network is not
+   equivariant to that roll, so the second guess is a fresh one: where the first led the
+   refinement into a wrong minimum, the partial-aware cost, which does prefer the right SQ,
+   can pick the second. Cases seen on the stacked unseen set: fits with 2 300 mm² Chamfer
+   whose cost on their own cloud was about 5x that of the true SQ. It lowers the unseen means
+   of ``rgbsq eval fit --second-look-deg 90`` and costs about 20 ms per instance on ``bench
+   fit``, but in the cell's graph the refinement took 1.35x (``ideal`` depth) to 2x (``tof``)
+   as long per round for no gain in picks; hence off by default (model card, "Second look").
 
 Pre-processing keeps every piece of a cloud after statistical outlier removal (an occluder
 often splits an object in two; ``keep_largest_cluster`` restores the DBSCAN largest-cluster
@@ -103,8 +106,8 @@ class FitterConfig:
     pca_all_shapes: bool = False  # also the fitter's fixed shape seeds (0.3, 0.3), (0.3, 1)
     pca_starts: bool = True  # add the optimisation fitter's 2 view-aligned PCA starts
     # the network's second look: the cloud turned by this angle about the viewing ray [deg]
-    # (0: one look; see the module docstring)
-    second_look_deg: float = 90.0
+    # (0: one look, the default; see the module docstring)
+    second_look_deg: float = 0.0
     # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
     use_occluders: bool = True
     # preprocess: keep only the largest DBSCAN cluster (drops pieces of an object split by an

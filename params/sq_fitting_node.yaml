@@ -15,7 +15,7 @@ sq_fitting_node:
     refine_workers: 2
     # the network's second look: it also predicts from each cloud turned by this angle about
     # the viewing ray, and the refinement screens both guesses [deg]; 0 = one look. 90 lowers
-    # the eval fit means but made the cell's fitting 1.35x (ideal) to 2x (tof) slower per
+    # the eval fit means but made the cell's refinement 1.3x (ideal) to 1.6x (tof) slower per
     # round for no gain in picks (src/rgbsq/models/MODEL_CARD.md, "Second look")
     second_look_deg: 0.0
     publish_markers: true

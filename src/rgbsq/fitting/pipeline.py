@@ -26,7 +26,7 @@
    can pick the second. Cases seen on the stacked unseen set: fits with 2 300 mm² Chamfer
    whose cost on their own cloud was about 5x that of the true SQ. It lowers the unseen means
    of ``rgbsq eval fit --second-look-deg 90`` and costs about 20 ms per instance on ``bench
-   fit``, but in the cell's graph the refinement took 1.35x (``ideal`` depth) to 2x (``tof``)
+   fit``, but in the cell's graph the refinement took 1.3x (``ideal`` depth) to 1.6x (``tof``)
    as long per round for no gain in picks; hence off by default (model card, "Second look").
 
 Pre-processing keeps every piece of a cloud after statistical outlier removal (an occluder

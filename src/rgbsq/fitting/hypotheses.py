@@ -91,7 +91,7 @@ def diamond_turns(sq: Superquadric) -> list[Superquadric]:
     with exponents :data:`DIAMOND_SHAPES` and both section half-diagonals √2 times the mean
     of a1 and a2 (a square of half-side a, turned 45°, is the rhombus of half-diagonals
     √2 a); a3 kept (3 SQs)."""
-    turn = _turn_about(np.array([0.0, 0.0, 1.0]), np.pi / 4)
+    turn = turn_about(np.array([0.0, 0.0, 1.0]), np.pi / 4)
     out = []
     for h in [sq, *relabellings(sq)[:: 1 + len(RELABEL_SHAPE_SEEDS)]]:
         half_diagonal = np.sqrt(2.0) * 0.5 * (h.scales[0] + h.scales[1])
@@ -105,7 +105,7 @@ def diamond_turns(sq: Superquadric) -> list[Superquadric]:
     return out
 
 
-def _turn_about(axis: np.ndarray, angle: float) -> np.ndarray:
+def turn_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation (3, 3) by ``angle`` [rad] about the unit ``axis`` (3,) (Rodrigues)."""
     k = axis / np.linalg.norm(axis)
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
@@ -125,7 +125,7 @@ def network_hypotheses(
     out = [sq.replace(rotation=R @ P) for P in _EXCHANGES]
     ray = t - np.asarray(viewpoint, dtype=float)
     if np.linalg.norm(ray) > 1e-9:
-        out.append(sq.replace(rotation=_turn_about(ray, np.pi / 2) @ R))
+        out.append(sq.replace(rotation=turn_about(ray, np.pi / 2) @ R))
     out.extend(relabellings(sq))
     out.extend(diamond_turns(sq))
     out.extend(extra)

@@ -233,14 +233,16 @@ class SceneFitter:
     def _looks(
         self, clouds: list[np.ndarray]
     ) -> tuple[list[Superquadric], list[Superquadric | None]]:
-        """Network SQs of view-frame clouds (n, 3) and their second looks (None each when off
-        or unused), from one batch: the second-look clouds are turned by R_z(second_look_deg)
-        about the viewing ray (the view frame's z axis) and their SQs turned back."""
+        """Network SQs of view-frame clouds (n, 3) and their second looks, from one batch: the
+        second-look clouds are turned by ``second_look_deg`` about the viewing ray (the view
+        frame's z axis) and their SQs turned back. None each when off or unused (no_post, or
+        no hypotheses to screen)."""
+        from rgbsq.fitting.hypotheses import turn_about
+
         cfg = self.config
-        if not cfg.second_look_deg or cfg.method == "no_post":
-            return self._network(clouds), [None] * len(clouds)
-        a = np.radians(cfg.second_look_deg)
-        R_turn = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0, 0, 1.0]])
+        if not cfg.second_look_deg or cfg.method == "no_post" or not cfg.hypotheses:
+            return self._network(clouds), [None] * len(clouds)  # nothing would screen it
+        R_turn = turn_about(np.array([0.0, 0.0, 1.0]), np.radians(cfg.second_look_deg))
         out = self._network(list(clouds) + [c @ R_turn.T for c in clouds])
         back = [
             q.replace(rotation=R_turn.T @ q.rotation, translation=R_turn.T @ q.translation)

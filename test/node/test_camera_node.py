@@ -25,6 +25,7 @@ IMAGE_TOPIC = "camera/color/image_raw"
 INFO_TOPIC = "camera/color/camera_info"
 W, H = 64, 48
 RED = (10, 90, 170, 250)  # the red channel tells the frames apart
+LOOP_RATE_HZ = 5.0  # slow enough that timer jitter stays well under half a period
 
 
 class Collector:
@@ -104,6 +105,23 @@ def _index(red: int, tol: int) -> int:
     return matches[0]
 
 
+def _assert_loops_in_order(msgs: list, order: list[int], n_frames: int, rate_hz: float) -> None:
+    """Each received frame follows the one before in name order, looping after ``n_frames``.
+
+    Sensor-data QoS is best effort, so a message may be lost on the way (seen in CI: two
+    frames lost during discovery). The timer publishes on a grid of 1 / ``rate_hz``, so the
+    stamps tell how many frames were published between two received ones; the frame index
+    must have moved on by exactly that many.
+    """
+    stamps = np.array([stamp_to_seconds(m.header.stamp) for m in msgs])
+    published_between = np.rint(np.diff(stamps) * rate_hz).astype(int)
+    assert np.all(published_between >= 1), f"a frame was repeated: {stamps}"
+    expected = [order[0]]
+    for k in published_between:
+        expected.append((expected[-1] + int(k)) % n_frames)
+    assert order == expected, (order, published_between.tolist())
+
+
 def test_folder_loops_with_calibration_and_stops_cleanly(node_graph, client, folder):
     images = Collector(client, Image, IMAGE_TOPIC)
     infos = Collector(client, CameraInfo, INFO_TOPIC)
@@ -113,7 +131,15 @@ def test_folder_loops_with_calibration_and_stops_cleanly(node_graph, client, fol
             "rgbsq_perception",
             "camera_node",
             PARAMS,
-            _source("folder", folder, fx=80.0, fy=81.0, d=d, frame_id="test_optical_frame"),
+            _source(
+                "folder",
+                folder,
+                fx=80.0,
+                fy=81.0,
+                d=d,
+                frame_id="test_optical_frame",
+                rate_hz=LOOP_RATE_HZ,
+            ),
         )
     )
     msgs = images.wait(8)
@@ -122,11 +148,7 @@ def test_folder_loops_with_calibration_and_stops_cleanly(node_graph, client, fol
         assert (m.encoding, m.width, m.height, m.step) == ("rgb8", W, H, 3 * W)
         assert m.header.frame_id == "test_optical_frame"
         np.testing.assert_array_equal(image_to_numpy(m)[0, 0], [_red(m), 100, 200])
-    stamps = [stamp_to_seconds(m.header.stamp) for m in msgs]
-    assert np.all(np.diff(stamps) > 0), stamps
-    order = [_index(_red(m), 0) for m in msgs]
-    start = order[0]
-    assert order == [(start + k) % 3 for k in range(len(order))], order  # loops in name order
+    _assert_loops_in_order(msgs, [_index(_red(m), 0) for m in msgs], 3, LOOP_RATE_HZ)
 
     assert info.header.frame_id == "test_optical_frame"
     assert (info.width, info.height, info.distortion_model) == (W, H, "plumb_bob")
@@ -141,12 +163,12 @@ def test_folder_loops_with_calibration_and_stops_cleanly(node_graph, client, fol
 
 def test_video_loops(node_graph, client, video):
     images = Collector(client, Image, IMAGE_TOPIC)
-    node_graph.start(NodeSpec("rgbsq_perception", "camera_node", None, _source("video", video)))
+    source = _source("video", video, rate_hz=LOOP_RATE_HZ)
+    node_graph.start(NodeSpec("rgbsq_perception", "camera_node", None, source))
     msgs = images.wait(7)
     assert all((m.encoding, m.width, m.height) == ("rgb8", W, H) for m in msgs)
     order = [_index(_red(m), 12) for m in msgs]  # MJPG is lossy
-    start = order[0]
-    assert order == [(start + k) % 4 for k in range(len(order))], order
+    _assert_loops_in_order(msgs, order, 4, LOOP_RATE_HZ)
 
 
 def test_once_sources_stop(node_graph, client, folder, video):

@@ -8,7 +8,7 @@ import pytest
 from rgbsq.grasping import REJECTION_REASONS, GraspPlanner, GraspPlannerConfig, SceneObject
 from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
 from rgbsq.grasping.demo_scene import demo_bin, demo_scene, observed_cloud
-from rgbsq.grasping.planner import build_scene
+from rgbsq.grasping.planner import _top_settled, build_scene
 from rgbsq.robot.gripper import T_TOOL0_TCP
 from rgbsq.robot.kinematics import fk_tool0
 from rgbsq.sq import Superquadric
@@ -48,6 +48,44 @@ def test_demo_scene_plan_is_valid_and_ranked():
     assert scores[0] >= scores.max() - planner.config.top_down_tol  # top-down first
     for key in ("scene", "sampling", "quality", "collision", "ik", "ranking", "total"):
         assert key in res.timings_ms
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_early_stop_ranks_the_grasps_that_checking_all_would(seed):
+    objects, bin_geometry, T_base = demo_scene(12, seed=seed)
+    lazy = GraspPlanner().plan(objects, T_base, bin_geometry)
+    full = GraspPlanner(GraspPlannerConfig(exhaustive=True)).plan(objects, T_base, bin_geometry)
+    assert len(lazy.ranked) == len(full.ranked) == GraspPlannerConfig().max_ranked
+    for a, b in zip(lazy.ranked, full.ranked, strict=True):
+        assert a.instance_id == b.instance_id
+        np.testing.assert_array_equal(a.T_world_tcp, b.T_world_tcp)
+        assert a.opening == b.opening
+    assert lazy.n_evaluated < full.n_evaluated  # it did stop early
+
+
+def test_top_settled_waits_for_candidates_that_could_still_rank_first():
+    def settled(scores, places, found, unchecked, limit=2):
+        return _top_settled(
+            np.array(scores),
+            np.array(places),
+            np.array(found, dtype=int),
+            np.array(unchecked, dtype=int),
+            limit,
+            0.02,
+        )
+
+    # found: 1.00 (place 0) and 0.99 (place 2); the group runs down to 0.98
+    scores, places = [1.00, 0.99, 0.985, 0.99, 0.95], [0, 2, 1, 3, 4]
+    assert settled(scores, places, [0, 1], [3, 4])  # 0.99 at place 3 comes after; 0.95 is out
+    assert not settled(scores, places, [0, 1], [2])  # 0.985 could take place 1
+    assert not settled(scores, places, [0, 1], [3], limit=3)  # too few found
+    # best found 0.99: the group starts at 0.97 unless the unchecked 1.00 (place 3, after the
+    # second found one) is valid, which would lift it to 0.98 and leave out the found 0.975
+    # at place 0: the first two are (0.975, 0.99) or (0.99, 0.99)
+    scores, places = [0.975, 0.99, 0.99, 1.00], [0, 1, 3, 4]
+    assert not settled(scores, places, [0, 1, 2], [3])
+    assert settled(scores, places, [1, 2], [])
+    assert settled([0.99, 0.99, 0.95], [1, 3, 0], [0, 1], [2])  # 0.95 cannot join 0.97..0.99
 
 
 def test_grasp_against_bin_wall_is_rejected():

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.grasping import GraspPlannerConfig, SurfaceQuality
 from rgbsq.grasping.quality_gate import RegionQuality, gate
-from rgbsq.grasping.ranking import flagged_last, rank
+from rgbsq.grasping.ranking import flagged_last, places_in_group, rank
 from rgbsq.grasping.sampling import chord_lengths, sample_sq_grasps
 from rgbsq.sq import Superquadric
 
@@ -148,6 +148,20 @@ def test_rank_breaks_centre_of_mass_ties_by_contact_alignment():
     assert steps.tolist() == [1, 0, 2]  # same 5 mm step: square first; 8 mm off stays last
     with pytest.raises(InvalidInputError, match="com_resolution"):
         rank(top_down, com, tol=0.02, com_resolution=-1.0)
+
+
+def test_places_in_group_order_any_subset_of_one_tie_group_as_rank_does(rng):
+    n = 200
+    top_down = rng.uniform(0.9, 1.0, n)
+    com = rng.choice([0.0, 0.002, 0.004, 0.011], n)  # exact ties in distance too
+    tier = rng.integers(0, 2, n)
+    turn = rng.choice([0.0, 10.0], n)
+    places = places_in_group(top_down, com, tier, turn, com_resolution=0.005)
+    assert sorted(places.tolist()) == list(range(n))
+    for _ in range(5):
+        subset = np.sort(rng.choice(n, 60, replace=False))
+        ranked = rank(top_down[subset], com[subset], 1.0, tier[subset], turn[subset], 0.005)
+        assert np.all(np.diff(places[subset][ranked]) > 0)  # one group: rank = place order
 
 
 def test_flagged_last_keeps_order_within_both_parts():

@@ -5,7 +5,9 @@ badly fitted regions (:mod:`rgbsq.grasping.quality_gate`), orders the rest (top-
 centre-of-mass distance, :mod:`rgbsq.grasping.ranking`) and checks them in that order in chunks
 against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning scene (bin, every
 object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
-no unchecked candidate can still tie with the best one (``exhaustive=True`` checks all). Each
+no unchecked candidate can still tie with the best one, or none can still enter the first
+``max_ranked`` of the ranking (``exhaustive=True`` checks all; the ranked grasps are the same
+either way). Each
 rejected candidate counts once, under the first test it fails (order of
 :data:`rgbsq.grasping.types.REJECTION_REASONS`). With ``cloud_fallback`` (on by default),
 objects that keep no SQ grasp once every SQ candidate was checked and whose SQ is a plate on
@@ -29,7 +31,7 @@ from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
 from rgbsq.grasping.quality_gate import RegionQuality, gate
-from rgbsq.grasping.ranking import rank
+from rgbsq.grasping.ranking import places_in_group, rank
 from rgbsq.grasping.reachability import check_reach
 from rgbsq.grasping.sampling import CandidateSet, sample_sq_grasps
 from rgbsq.grasping.types import (
@@ -93,6 +95,34 @@ def build_scene(
             f"obj/{o.instance_id}/cloud", o.cloud, cfg.voxel_size, o.sq if use_sq else None
         )
     return scene
+
+
+def _top_settled(
+    top_down: np.ndarray,
+    place: np.ndarray,
+    found: np.ndarray,
+    unchecked: np.ndarray,
+    limit: int,
+    tol: float,
+) -> bool:
+    """Whether the first ``limit`` grasps of the final ranking are known already, whichever
+    ``unchecked`` candidates turn out valid. ``found``: indices of the valid candidates so
+    far; ``top_down``, ``place`` (:func:`rgbsq.grasping.ranking.places_in_group`): (N,) over all.
+
+    The first tie group of the final ranking starts at the best valid score, somewhere
+    between the best found one ``b`` and the best unchecked one ``b_up``. The ``limit`` found
+    grasps with the lowest places among those scoring at least ``b_up - tol`` are in that
+    group in every case; they are the first ``limit`` when nothing else that can join the
+    group (score at least ``b - tol``, found or unchecked) has a lower place."""
+    b = float(top_down[found].max())
+    b_up = max(b, float(top_down[unchecked].max())) if len(unchecked) else b
+    sure = found[top_down[found] >= b_up - tol]
+    if len(sure) < limit:
+        return False
+    last = np.partition(place[sure], limit - 1)[limit - 1]
+    rest = np.concatenate([np.setdiff1d(found, sure), unchecked])
+    rivals = rest[top_down[rest] >= b - tol]
+    return not len(rivals) or int(place[rivals].min()) > last
 
 
 def collision_reason(report: CollisionReport, instance_id: int) -> str | None:
@@ -216,6 +246,14 @@ class GraspPlanner:
                 cfg.com_resolution,
             )
         ]
+        place = np.zeros(len(cands), dtype=int)
+        place[keep] = places_in_group(
+            cands.top_down[keep],
+            cands.com_distance[keep],
+            tier[keep],
+            turn[keep],
+            cfg.com_resolution,
+        )
         timings["ranking"] = 1e3 * (time.perf_counter() - t)
 
         clouds = {o.instance_id: o.cloud for o in objects}
@@ -228,7 +266,7 @@ class GraspPlanner:
             ]
         stage_s = dict.fromkeys(("cloud_check", "collision", "ik"), 0.0)
         valid, n_checked = self._check(
-            cands, order, opening, clouds, pscene, T_world_base, q_seed, rejections, stage_s
+            cands, order, opening, clouds, pscene, T_world_base, q_seed, rejections, stage_s, place
         )
         n_eval = sum(cands.rejected.values()) + int(np.count_nonzero(~passes)) + n_checked
 
@@ -332,13 +370,17 @@ class GraspPlanner:
         q_seed: np.ndarray | None,
         rejections: dict[str, int],
         stage_s: dict[str, float],
+        place: np.ndarray | None = None,
         limit: int | None = None,
     ) -> tuple[list[tuple[int, np.ndarray | None, bool]], int]:
         """Check ``cands`` in ``order`` (chunks): cloud check (widens ``opening`` in place),
         planning scene, reachability; ([(index, q (3, 6) or None, flipped)], candidates
-        checked). Counts rejections and adds each stage's seconds to ``stage_s``. Stops once
-        ``limit`` (default ``max_ranked``) are valid and no unchecked candidate can tie with
-        the best top-down score (unless ``exhaustive``)."""
+        checked). Counts rejections and adds each stage's seconds to ``stage_s``.
+
+        Unless ``exhaustive``, stops once ``limit`` (default ``max_ranked``) are valid and
+        either no unchecked candidate can tie with the best top-down score, or (given each
+        candidate's ``place`` in its tie group, :func:`rgbsq.grasping.ranking.places_in_group`)
+        the first ``limit`` of the final ranking can no longer change (:func:`_top_settled`)."""
         cfg = self.config
         limit = cfg.max_ranked if limit is None else limit
         suffix_max = (
@@ -404,8 +446,14 @@ class GraspPlanner:
             stage_s["ik"] += time.perf_counter() - t
             n_checked += len(chunk)
             if not cfg.exhaustive and len(valid) >= limit and pos < len(order):
-                best_score = max(cands.top_down[i] for i, _, _ in valid)
+                found = np.array([i for i, _, _ in valid])
+                best_score = float(cands.top_down[found].max())
                 if suffix_max[pos] < best_score - cfg.top_down_tol:
+                    break
+                unchecked = order[pos:]
+                if place is not None and _top_settled(
+                    cands.top_down, place, found, unchecked, limit, cfg.top_down_tol
+                ):
                     break
         return valid, n_checked
 

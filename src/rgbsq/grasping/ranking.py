@@ -27,17 +27,14 @@ import numpy as np
 from rgbsq.errors import InvalidInputError
 
 
-def rank(
+def _keys(
     top_down: np.ndarray,
     com_distance: np.ndarray,
-    tol: float,
-    tier: np.ndarray | None = None,
-    misalignment: np.ndarray | None = None,
-    com_resolution: float = 0.0,
-) -> np.ndarray:
-    """Indices (K,) of the candidates in ranked order (best first); ``tier`` (K,) int, lower
-    first inside a tie group (None: all equal); ``misalignment`` (K,) [deg], smaller first
-    among centre-of-mass distances [m] in the same ``com_resolution`` step (0: no steps)."""
+    tier: np.ndarray | None,
+    misalignment: np.ndarray | None,
+    com_resolution: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The validated sort keys (K,) each: score, com distance, tier, misalignment, com step."""
     s = np.asarray(top_down, dtype=float).reshape(-1)
     d = np.asarray(com_distance, dtype=float).reshape(-1)
     if s.shape != d.shape:
@@ -51,6 +48,21 @@ def rank(
     if com_resolution < 0:
         raise InvalidInputError(f"com_resolution must be >= 0, got {com_resolution}")
     d_step = np.floor(d / com_resolution) if com_resolution > 0 else d
+    return s, d, t, m, d_step
+
+
+def rank(
+    top_down: np.ndarray,
+    com_distance: np.ndarray,
+    tol: float,
+    tier: np.ndarray | None = None,
+    misalignment: np.ndarray | None = None,
+    com_resolution: float = 0.0,
+) -> np.ndarray:
+    """Indices (K,) of the candidates in ranked order (best first); ``tier`` (K,) int, lower
+    first inside a tie group (None: all equal); ``misalignment`` (K,) [deg], smaller first
+    among centre-of-mass distances [m] in the same ``com_resolution`` step (0: no steps)."""
+    s, d, t, m, d_step = _keys(top_down, com_distance, tier, misalignment, com_resolution)
     if tol < 0:
         raise InvalidInputError(f"tol must be >= 0, got {tol}")
     order = np.lexsort((np.arange(len(s)), -s))  # by score desc, stable
@@ -64,6 +76,24 @@ def rank(
         start = max(end, start + 1)
     idx = order
     return idx[np.lexsort((idx, -ss, d[idx], m[idx], d_step[idx], t[idx], group))]
+
+
+def places_in_group(
+    top_down: np.ndarray,
+    com_distance: np.ndarray,
+    tier: np.ndarray | None = None,
+    misalignment: np.ndarray | None = None,
+    com_resolution: float = 0.0,
+) -> np.ndarray:
+    """(K,) int: each candidate's place in the order :func:`rank` uses inside a tie group
+    (tier, centre-of-mass step, misalignment, centre-of-mass distance, score, index), as if
+    all were tied. Of two candidates in the same group, the one with the lower place ranks
+    first, whatever the other candidates are (the planner's early stop relies on that)."""
+    s, d, t, m, d_step = _keys(top_down, com_distance, tier, misalignment, com_resolution)
+    order = np.lexsort((np.arange(len(s)), -s, d, m, d_step, t))
+    places = np.empty(len(s), dtype=int)
+    places[order] = np.arange(len(s))
+    return places
 
 
 def flagged_last(flags: Sequence[bool]) -> list[int]:

@@ -52,6 +52,19 @@ def test_fingers_straddle_object_palm_does_not():
     assert deep.in_collision and ("gripper/palm", "obj/1/sq") in deep.contacts
 
 
+def test_touch_prefixes_cover_objects_added_after_a_check():
+    scene = PlanningScene(G, standoff=0.1)
+    scene.add_superquadric("obj/1/sq", _sq((0.0, 0.0, 0.03)))
+    T = _down(0.0, 0.0, 0.03)
+    assert not scene.check(T, 0.02, touch="obj/1/").in_collision  # caches the prefix's matches
+    scene.add_superquadric("obj/1/part", _sq((0.0, 0.0, 0.03), (0.025, 0.015, 0.03)))
+    scene.add_superquadric("obj/2/sq", _sq((0.0, 0.0, 0.03), (0.015, 0.025, 0.03)))
+    rep = scene.check(T, 0.02, touch="obj/1/")
+    assert {o for _, o in rep.contacts} == {"obj/2/sq"}  # the new obj/1 part is allowed too
+    scene.remove("obj/2/sq")
+    assert not scene.check(T, 0.02, touch="obj/1/").in_collision
+
+
 def test_approach_sweep_catches_obstacle_above_grasp():
     scene = PlanningScene(G, standoff=0.1)
     box_T = np.eye(4)

@@ -113,6 +113,7 @@ class PlanningScene:
         self._objects: dict[str, _WorldObject] = {}
         self._allowed: dict[tuple[str, str], bool] = {}
         self._cache: tuple[list[_WorldObject], np.ndarray] | None = None
+        self._pattern_rows: dict[str, np.ndarray] = {}  # name matches, valid with _cache
         self._parts = {sweep: self._build_parts(sweep) for sweep in (False, True)}
         self._request = fcl.CollisionRequest()
 
@@ -317,6 +318,7 @@ class PlanningScene:
                 else np.zeros((2, 0, 3))
             )
             self._cache = (objs, names, allowed.reshape(len(GRIPPER_PARTS), len(objs)), aabb)
+            self._pattern_rows = {}
         return self._cache
 
     def _name_mask(self, patterns: str | Sequence[str | None] | None, k: int) -> np.ndarray | None:
@@ -327,16 +329,15 @@ class PlanningScene:
         if len(pats) != k:
             raise InvalidInputError(f"{k} poses but {len(pats)} touch/attached entries")
         _, names, _, _ = self._tables()
-        cache: dict[str | None, np.ndarray] = {}
+        none = np.zeros(len(names), bool)
         rows = []
         for p in pats:
-            if p not in cache:
-                cache[p] = (
-                    np.zeros(len(names), bool)
-                    if p is None
-                    else np.array([_match(p, n) for n in names], bool)
-                )
-            rows.append(cache[p])
+            if p is None:
+                rows.append(none)
+                continue
+            if p not in self._pattern_rows:  # once per pattern while the scene is unchanged
+                self._pattern_rows[p] = np.array([_match(p, n) for n in names], bool)
+            rows.append(self._pattern_rows[p])
         return np.stack(rows) if rows else np.zeros((0, len(names)), bool)
 
     # ----- queries ---------------------------------------------------------------------------

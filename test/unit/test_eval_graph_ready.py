@@ -11,8 +11,8 @@ import os
 import sys
 import time
 
-from rgbsq.evaluation.harness import _not_ready
-from rgbsq.graph.processes import NodeGraph, NodeSpec
+from rgbsq.evaluation.harness import _not_ready, controller_crash
+from rgbsq.graph.processes import NodeGraph, NodeSpec, wait_until
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,5 +56,26 @@ def test_waits_for_a_slow_node_and_names_dead_or_silent_ones(tmp_path):
         assert _not_ready(graph, ["broken", "silent"], timeout_s=30.0) == {
             "broken": "could not load the model"
         }
+    finally:
+        graph.stop(timeout_s=2.0)
+
+
+def test_a_controller_that_dies_before_its_summary_is_reported_with_its_last_words(tmp_path):
+    def run(name: str, code: str) -> ArgvSpec:
+        return ArgvSpec("none", name, name=name, argv=(sys.executable, "-c", code))
+
+    graph = NodeGraph(os.environ, tmp_path / "logs")
+    try:
+        missing = "print('PackageNotFoundError: rgbsq-grasping', flush=True); raise SystemExit(1)"
+        dead = graph.start(run("dead", missing))
+        clean = graph.start(run("clean", "print('done')"))
+        running = graph.start(run("running", "import time; time.sleep(60)"))
+        assert wait_until(lambda: not dead.alive and not clean.alive, 30.0)
+        assert controller_crash(dead, finished=False) == (
+            "cell_controller exited with code 1: PackageNotFoundError: rgbsq-grasping"
+        )
+        assert controller_crash(dead, finished=True) is None  # its summary line was written
+        assert controller_crash(clean, finished=False) is None
+        assert controller_crash(running, finished=False) is None
     finally:
         graph.stop(timeout_s=2.0)

@@ -88,6 +88,9 @@ def _eval(args) -> int:
         print(json.dumps(result))
     else:
         print(json.dumps({k: v for k, v in result.items() if k != "scenes"}, indent=2))
+    if result["aborted"]:
+        print(f"[eval] stopped after {result['aborted']}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -100,6 +103,9 @@ def _demo(args) -> int:
 
     out = Path(args.out)
     result = run_evaluation(_options(args, snapshot=True), out, _root())
+    if result["aborted"]:
+        print(f"demo stopped after {result['aborted']}", file=sys.stderr)
+        return 1
     print("=" * 78)
     print(f"PIPELINE: {result['pipeline_note']}")
     print("=" * 78)

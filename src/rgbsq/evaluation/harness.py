@@ -221,6 +221,7 @@ def run_evaluation(
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     scenes_out, all_records = [], []
+    aborted = None
     with reserve_domain_id() as domain:
         env = loopback_ros_env(domain)
         mode, note = resolve_mode(opts, env)
@@ -354,12 +355,19 @@ def run_evaluation(
                 fig.update(seed=seed, timed_out=timed_out, log=str(log))
                 if timed_out:  # stopped by us: its own last words are a shutdown error
                     fig["stop_reason"] = f"time share spent ({max(share, 30.0):.0f} s)"
+                crash = None if timed_out else controller_crash(controller, bool(summaries))
+                if crash:
+                    fig["stop_reason"] = crash
                 scenes_out.append(fig)
                 all_records += records
                 progress(
                     f"[eval] scene {k + 1}: GSR {fig['gsr']}, clearance {fig['clearance']}, "
                     f"{fig['stop_reason']}"
                 )
+                if crash and not records:  # died before its first pick: so would the next
+                    aborted = f"scene {k + 1} of {len(plan)}: {crash}"
+                    progress(f"[eval] stopped after {aborted}")
+                    break
         finally:
             graph.stop()
     result = overall(scenes_out, all_records)
@@ -370,6 +378,7 @@ def run_evaluation(
         scenes=scenes_out,
         pipeline=mode,
         pipeline_note=note,
+        aborted=aborted,
         options={**dataclasses.asdict(opts), "depth_alignment": _alignment(opts)},
         wall_s=time.monotonic() - started,
     )
@@ -381,6 +390,15 @@ def _alignment(opts: EvalOptions) -> str:
     from rgbsq.evaluation.rounds import depth_alignment_for
 
     return depth_alignment_for(opts.depth_noise)
+
+
+def controller_crash(controller, finished: bool) -> str | None:
+    """Why a scene's cell_controller process died before it wrote its summary line (exit
+    code and last log line), or None when it finished, is still running or exited cleanly."""
+    if finished or controller.alive or controller.process.returncode == 0:
+        return None
+    last = controller.log_tail(1).strip() or "(no output)"
+    return f"cell_controller exited with code {controller.process.returncode}: {last}"
 
 
 def _not_ready(graph, names: list[str], timeout_s: float) -> dict[str, str]:

@@ -56,6 +56,8 @@ def test_the_early_stop_ranks_the_grasps_that_checking_all_would(seed):
     lazy = GraspPlanner().plan(objects, T_base, bin_geometry)
     full = GraspPlanner(GraspPlannerConfig(exhaustive=True)).plan(objects, T_base, bin_geometry)
     assert len(lazy.ranked) == len(full.ranked) == GraspPlannerConfig().max_ranked
+    scores = [g.top_down for g in full.ranked]  # one tie group: the whole list is settled
+    assert min(scores) >= max(scores) - GraspPlannerConfig().top_down_tol
     for a, b in zip(lazy.ranked, full.ranked, strict=True):
         assert a.instance_id == b.instance_id
         np.testing.assert_array_equal(a.T_world_tcp, b.T_world_tcp)

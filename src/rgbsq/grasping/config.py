@@ -150,9 +150,9 @@ class GraspPlannerConfig:
         top-down tie group, as the tight ones do (0 = no such tier). A pad closing at an angle
         onto a flat face holds it by one edge: U-channels closed 11° or 15° off their faces
         slipped in the lift (``rgbsq eval pick-physics --perception pipeline --only u_channel``).
-      max_ranked: grasps returned; checking stops once the first max_ranked of the ranking
-        can no longer change (exhaustive=True checks all; the result is the same, only the
-        rejection counts then cover every candidate).
+      max_ranked: grasps returned; checking stops early once they are known (see
+        :mod:`rgbsq.grasping.planner`; exhaustive=True checks all, and the rejection counts
+        then cover every candidate).
     Observation check:
       cloud_check: keep a grasp only where the target's observed cloud has points between the
         pads reaching min_pad_overlap above the fingertips (:mod:`rgbsq.grasping.cloud_check`);

@@ -6,8 +6,10 @@ centre-of-mass distance, :mod:`rgbsq.grasping.ranking`) and checks them in that 
 against the observed cloud (:mod:`rgbsq.grasping.cloud_check`), the planning scene (bin, every
 object's SQ and observed cloud) and the UR5e IK until ``max_ranked`` valid grasps are found and
 no unchecked candidate can still tie with the best one, or none can still enter the first
-``max_ranked`` of the ranking (``exhaustive=True`` checks all; the ranked grasps are the same
-either way). Each
+``max_ranked`` of the ranking (``exhaustive=True`` checks all). The best grasp and every grasp
+tied with it are always those ``exhaustive=True`` gives; so is the whole list when that first
+tie group holds ``max_ranked`` valid grasps, otherwise the alternatives after it come from the
+candidates checked. Each
 rejected candidate counts once, under the first test it fails (order of
 :data:`rgbsq.grasping.types.REJECTION_REASONS`). With ``cloud_fallback`` (on by default),
 objects that keep no SQ grasp once every SQ candidate was checked and whose SQ is a plate on

@@ -67,7 +67,7 @@ def check_grasps(
     ok = np.zeros(len(T), dtype=bool)
     for a in range(0, len(T), chunk):
         R, t = T[a : a + chunk, :3, :3], T[a : a + chunk, :3, 3]
-        local = np.einsum("kji,knj->kni", R, pts[None] - t[:, None])  # R^T (p - t)
+        local = (pts[None] - t[:, None]) @ R  # R^T (p - t) per grasp, (k, N, 3)
         if c > 0.0:
             op[a : a + chunk] = _widened(local, op[a : a + chunk], cfg, c)
         ok[a : a + chunk] = _supported(local, op[a : a + chunk], cfg, need)
@@ -125,8 +125,11 @@ def _widened(local: np.ndarray, op: np.ndarray, cfg: GraspPlannerConfig, c: floa
     ax = np.where(in_path, ax, -np.inf)
     n = in_path.sum(axis=1)
     stray = np.maximum(2, np.floor(FINGER_STRAY_SHARE * n)).astype(int)
-    ranked = -np.sort(-ax, axis=1)  # largest |x| first
-    outer = ranked[np.arange(len(ranked)), np.minimum(stray, ranked.shape[1] - 1)]
+    # the (stray + 1)-th largest |x| per grasp: partition off the largest few, sort only those
+    kth = np.minimum(stray, ax.shape[1] - 1)
+    top = int(kth.max())
+    largest = -np.sort(np.partition(-ax, top, axis=1)[:, : top + 1], axis=1)
+    outer = largest[np.arange(len(largest)), kth]
     need = np.where(n > stray, 2.0 * (outer + c), 0.0)
     return np.minimum(np.maximum(op, need), g.stroke)
 

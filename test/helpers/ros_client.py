@@ -19,8 +19,17 @@ class RosTestClient:
         self.node = Node(name, context=context)
         self.executor = MultiThreadedExecutor(num_threads=2, context=context)
         self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, args=(context,), daemon=True)
         self._thread.start()
+
+    def _spin(self, context) -> None:
+        # our own loop, not executor.spin(): close() ends it before shutting the executor down.
+        # rclpy's shutdown() does not wait for a spinning thread and destroys its guard
+        # condition under it; a test teardown hung at 100 % CPU for 15 minutes with the spin
+        # thread still inside a wait after shutdown()
+        while not self._stop.is_set() and context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def wait_for_message(
         self, msg_type, topic: str, qos=10, timeout_s: float = 30.0, predicate=lambda m: True
@@ -72,6 +81,8 @@ class RosTestClient:
             client.destroy()
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
         self.executor.shutdown()
         self.node.destroy_node()
 

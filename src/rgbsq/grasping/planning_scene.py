@@ -444,18 +444,25 @@ class PlanningScene:
         parts = self._parts[sweep]
         world_c, corners = self.part_poses(T, op, sweep)
         pmin, pmax = corners.min(axis=2), corners.max(axis=2)  # (K, P, 3)
+        # elements near each candidate (the AABB of all its parts), then part by part for
+        # those pairs only: most of the thousands of cloud voxels are near no candidate
+        cmin, cmax = pmin.min(axis=1), pmax.max(axis=1)  # (K, 3)
+        near = np.all((cmin[:, None] <= aabb[1][None]) & (cmax[:, None] >= aabb[0][None]), axis=-1)
+        k_near, o_near = np.nonzero(near)  # candidate-major, then element
         overlap = np.all(
-            (pmin[:, :, None] <= aabb[1][None, None]) & (pmax[:, :, None] >= aabb[0][None, None]),
+            (pmin[k_near] <= aabb[1][o_near][:, None])
+            & (pmax[k_near] >= aabb[0][o_near][:, None]),
             axis=-1,
-        )
-        overlap &= ~allowed[None]
+        )  # (pairs, P)
+        overlap &= ~allowed[:, o_near].T
         if touch is not None:
             for f in _FINGERS:
-                overlap[:, f] &= ~touch
+                overlap[:, f] &= ~touch[k_near, o_near]
         if ignore is not None:
-            overlap &= ~ignore[:, None, :]
+            overlap &= ~ignore[k_near, o_near][:, None]
         # candidate-major, then world element (the bin's names sort first), then part
-        k_idx, o_idx, p_idx = np.nonzero(overlap.transpose(0, 2, 1))
+        pair, p_idx = np.nonzero(overlap)
+        k_idx, o_idx = k_near[pair], o_near[pair]
         for k, p, o in zip(k_idx, p_idx, o_idx, strict=True):
             if first_only and contacts[k]:
                 continue

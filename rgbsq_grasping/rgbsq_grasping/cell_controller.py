@@ -10,6 +10,10 @@ Serves     ~/start (std_srvs/Trigger): start a run (or autostart: true)
 Publishes  ~/picks (std_msgs/String): one JSON PickRecord per line, as also written to log_file
            ~/summary (std_msgs/String, latched): the JSON summary of the last run
 
+With plan_while_placing (the default) the next round's plan_grasp request is sent as soon as
+the arm is above the target bin, so the next image, fitting and planning overlap the lowering,
+release and retreat; a round whose pick did not succeed waits for that answer and drops it.
+
 The run loop lives on a worker thread; every service/action call waits on its future with a
 timeout (never spin_until_future_complete inside a callback), so a planner or bridge that dies
 mid-run costs a timeout and a retry, not a hang. The pick sequence itself is ROS-free
@@ -90,6 +94,38 @@ def outside_both_bins(poses) -> list[dict]:
 
 class Unavailable(RuntimeError):
     """A service or action server did not answer in time."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PendingPlan:
+    """A plan_grasp request sent ahead (plan_while_placing): its future and when it was sent
+    (time.monotonic() [s])."""
+
+    future: object
+    requested: float
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanAnswer:
+    """One round's plan: the PlanGrasp reply as the controller uses it.
+
+    candidates: [(T_world_tcp (4, 4), width [m], instance id, source)], best first;
+    scene / ground_truth: SQ dicts (fitted / true, source bin); timings: perception, fitting,
+    planning [s]; stages: the finer stage breakdown {"perception/masks": s, ...};
+    requested: time.monotonic() when the request was sent [s]; prefetched: it was sent during
+    the previous pick's place (plan_while_placing); wait_s: how long the round waited for it.
+    """
+
+    success: bool
+    message: str
+    candidates: list
+    scene: list
+    timings: dict
+    ground_truth: list
+    stages: dict
+    requested: float
+    prefetched: bool = False
+    wait_s: float = 0.0
 
 
 def _frange(low: float, high: float) -> list[FloatingPointRange]:
@@ -194,6 +230,14 @@ _BOOL_PARAMS = {
     ),
     "record_ground_truth": (True, "store the true SQs in each pick record (evaluation)"),
     "go_home": (True, "move to the home joints at the start and end of a run"),
+    "plan_while_placing": (
+        True,
+        "ask plan_grasp for the next pick as soon as the arm is above the target bin (after "
+        "the transfer move), so perception, fitting and planning run while the object is "
+        "lowered and released and the arm retreats; the answer is used only when the pick "
+        "succeeds (else it is awaited, dropped and the next round plans anew); false: plan "
+        "only when the pick has ended",
+    ),
     "clear_view_after_failure": (
         True,
         "after a round that leaves the arm over the source bin (failed, pushed, error), move to "
@@ -287,6 +331,7 @@ class CellController(Node):
         self._stop = threading.Event()
         self.finished = threading.Event()
         self._worker: threading.Thread | None = None
+        self._prefetch: PendingPlan | None = None  # plan_grasp sent during the last place
         if p("autostart"):
             self._launch()
         self.get_logger().info(
@@ -565,11 +610,14 @@ class CellController(Node):
             if record.outcome in ("failed", "pushed", "error") and not self._clear_view():
                 state.finish("the arm is stuck in the camera's view (moves home blocked)")
                 break
+            if record.outcome != "success":  # the image sent ahead may not show what is left
+                self._drop_prefetch()
         if self.p("go_home"):
             try:
                 self._move_to(np.array(self.p("home")))
             except Unavailable as error:
                 self.get_logger().warn(f"could not go home at the end: {error}")
+        self._drop_prefetch()  # a request sent ahead of a round that never came (budget spent)
         final = None
         try:
             if self.p("check_placement"):
@@ -619,10 +667,11 @@ class CellController(Node):
             self.get_logger().error(f"could not clear the camera's view: {why}")
         return ok
 
-    def _plan(self, target: int):
-        """(success, message, candidates [(T, width, instance)], scene dicts, timings, gt,
-        stage breakdown {"perception/wait_for_image": s, ...})."""
+    def _plan(self, target: int) -> PlanAnswer:
+        """This round's plan: the answer to the request sent during the last place when there
+        is one (plan_while_placing), else a fresh plan_grasp call (or the oracle)."""
         t0 = time.perf_counter()
+        requested = time.monotonic()
         gt_dicts = []
         if self._oracle is not None or (
             self.p("check_placement") and self.p("record_ground_truth")
@@ -652,12 +701,23 @@ class CellController(Node):
             if not gt:
                 msg = "no objects"
             scene = [dict(d) for d in gt_dicts]
-            return bool(cands), msg, cands, scene, timings, gt_dicts, {}
-        request = PlanGrasp.Request(target_instance_id=int(target))
-        response = self._retrying(
-            "plan_grasp",
-            lambda: self._service(self._plan_client, request, self.p("plan_timeout_s")),
-        )
+            return PlanAnswer(bool(cands), msg, cands, scene, timings, gt_dicts, {}, requested)
+        response, pending = None, self._take_prefetch() if target == 0 else None
+        if pending is not None:
+            try:
+                response = self._prefetched_answer(pending)
+                requested = pending.requested
+            except Unavailable as error:
+                if self._stop.is_set():
+                    raise
+                self.get_logger().warn(f"{error}; planning anew")
+        prefetched = response is not None
+        if response is None:
+            request = PlanGrasp.Request(target_instance_id=int(target))
+            response = self._retrying(
+                "plan_grasp",
+                lambda: self._service(self._plan_client, request, self.p("plan_timeout_s")),
+            )
         wall = time.perf_counter() - t0
         stages = [(s.stage, s.seconds) for s in response.timings]
         timings = (
@@ -689,7 +749,52 @@ class CellController(Node):
                     )
                 )
         details = {k: round(v, 4) for k, v in stage_details(stages).items()}
-        return response.success, response.message, cands, scene, timings, gt_dicts, details
+        return PlanAnswer(
+            response.success,
+            response.message,
+            cands,
+            scene,
+            timings,
+            gt_dicts,
+            details,
+            requested,
+            prefetched=prefetched,
+            wait_s=wall,
+        )
+
+    def _start_prefetch(self) -> None:
+        """Send the next round's plan_grasp request now (plan_while_placing; the arm is above
+        the target bin, out of the camera's view); a planner not up yet is simply not asked."""
+        if not self.p("plan_while_placing") or self._oracle is not None:
+            return
+        if self._prefetch is not None or not self._plan_client.service_is_ready():
+            return
+        request = PlanGrasp.Request(target_instance_id=0)
+        self._prefetch = PendingPlan(self._plan_client.call_async(request), time.monotonic())
+
+    def _take_prefetch(self) -> PendingPlan | None:
+        pending, self._prefetch = self._prefetch, None
+        return pending
+
+    def _prefetched_answer(self, pending: PendingPlan):
+        """The reply to a request sent ahead; Unavailable when none came within plan_timeout_s
+        of sending it (the planner died or restarted) or the run is stopping."""
+        left = pending.requested + self.p("plan_timeout_s") - time.monotonic()
+        try:
+            return self._wait(pending.future, max(left, 0.0), "service plan_grasp (sent ahead)")
+        except Unavailable:
+            self._plan_client.remove_pending_request(pending.future)
+            raise
+
+    def _drop_prefetch(self) -> None:
+        """Forget a request sent ahead, after waiting for its answer: the planner answers
+        "busy" to a second request while it still works on the first."""
+        pending = self._take_prefetch()
+        if pending is not None:
+            try:
+                self._prefetched_answer(pending)
+            except Unavailable:
+                pass
 
     def _snapshot(self, round_id: int, after: float) -> str | None:
         folder = self.p("snapshot_dir")
@@ -712,13 +817,17 @@ class CellController(Node):
         return str(path)
 
     def _round(self, round_id: int, counts) -> PickRecord | None:
-        requested = time.monotonic()
-        ok, message, cands, scene, timings, gt, details = self._plan(0)
-        image = self._snapshot(round_id, requested)
+        answer = self._plan(0)
+        ok, message, cands, scene = answer.success, answer.message, answer.candidates, answer.scene
+        timings, gt = answer.timings, answer.ground_truth
+        image = self._snapshot(round_id, answer.requested)
         extra = {
             "oracle": self._oracle is not None,
             "plan_message": message,
-            "stage_s": details,
+            "stage_s": answer.stages,
+            # sent during the last place (plan_while_placing); the round waited plan_wait_s
+            "plan_sent_ahead": answer.prefetched,
+            "plan_wait_s": round(answer.wait_s, 4),
             "ground_truth": gt,
             "image": image,
             "counts_before": counts,
@@ -863,6 +972,8 @@ class CellController(Node):
                 if not ok:
                     self._gripper_safe(0.0)
                     return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
+                if step.name == "transfer" and not push:  # above the target bin: out of view
+                    self._start_prefetch()
                 if step.name == "lift":
                     _, knuckle = self._current(newer_than=time.monotonic())
                     held_now, gap = held_after_close(knuckle, self.p("min_held_gap"))

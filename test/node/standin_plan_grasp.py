@@ -7,6 +7,8 @@ core (rgbsq.cell.oracle). With ``-p unreachable_first:=true`` it puts an unreach
 answers "nothing reachable" (with the scene, and whether the arm was at home when asked), so
 the controller must fall back to pushing;
 with ``-p sees_nothing:=true`` it answers "no objects detected" although objects are left.
+A grasp's reply says how many objects were in the target bin and in neither bin (carried) when
+the request came.
 """
 
 from __future__ import annotations
@@ -103,7 +105,16 @@ class StandIn(Node):
             response.success = False
             response.message = f"nothing reachable (arm {'at' if at_home else 'away from'} home)"
             return response
-        response.success, response.message = True, "stand-in: ground-truth SQs"
+        # what the cell held when the request came (an object in neither bin is being carried)
+        carried = sum(
+            not src and not tgt
+            for src, tgt in zip(poses.in_source_bin, poses.in_target_bin, strict=True)
+        )
+        response.success = True
+        response.message = (
+            f"stand-in: ground-truth SQs (target bin {sum(poses.in_target_bin)}, "
+            f"in neither bin {carried})"
+        )
         response.grasp, response.alternatives = grasps[0], grasps[1:]
         return response
 

@@ -213,6 +213,39 @@ def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
 
 
 @pytest.mark.slow
+def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_path):
+    """plan_while_placing: after a successful pick the next round uses the answer to a request
+    sent while the object was still carried (the stand-in saw it in neither bin), and waited
+    for it no longer than a fresh plan; with the option off, the request comes after the
+    object has landed. Two picks from the same seeded scene each way."""
+    _bridge(node_graph, n_objects=3)
+    _standin(node_graph, unreachable_first=False)
+    held_at_request = {}
+    for ahead in (True, False):
+        log = tmp_path / f"picks_{ahead}.jsonl"
+        controller = _controller(
+            node_graph,
+            log,
+            max_attempts=2,
+            reset_seed=0,
+            reset_object_count=3,
+            plan_while_placing=ahead,
+        )
+        assert wait_until(lambda c=controller: not c.alive, 180.0), controller.log_tail()
+        assert controller.process.returncode == 0, controller.log_tail()
+        records = _records(log)
+        assert [r["outcome"] for r in records] == ["success", "success"], controller.log_tail()
+        first, second = (r["extra"] for r in records)
+        assert first["plan_sent_ahead"] is False, first  # nothing was placed before it
+        assert second["plan_sent_ahead"] is ahead, second
+        assert "in neither bin 0" in first["plan_message"], first["plan_message"]
+        held_at_request[ahead] = second["plan_message"]
+        node_graph.stop(["cell_controller"])
+    assert "target bin 0, in neither bin 1" in held_at_request[True], held_at_request
+    assert "target bin 1, in neither bin 0" in held_at_request[False], held_at_request
+
+
+@pytest.mark.slow
 def test_a_slow_robot_that_reports_progress_is_not_timed_out(node_graph, tmp_path):
     """The bridge runs at a quarter of real time (a loaded CPU, a slowed real arm): every
     trajectory takes about 4x its duration, far beyond duration + action_margin_s (1 s). Its

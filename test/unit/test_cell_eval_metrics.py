@@ -52,6 +52,20 @@ def test_scene_and_overall_figures():
     assert scene_figures(oracle, None, 2)["mre_deg"] is None
 
 
+def test_plan_wait_is_the_mean_over_attempted_picks_that_recorded_it():
+    ahead = {"plan_wait_s": 0.5, "plan_sent_ahead": True}
+    records = [
+        PickRecord(1, 5, {}, T, "success", "", (), {"plan_wait_s": 2.5, "plan_sent_ahead": False}),
+        PickRecord(2, 6, {}, T, "failed", "slipped", (), ahead),
+        PickRecord(3, 6, {}, T, "skipped", "unreachable", (), dict(ahead, plan_wait_s=9.0)),
+        PickRecord(4, 6, {}, T, "success", "", (), {}),  # an older log without the keys
+    ]
+    fig = scene_figures(records, None, 2)
+    assert fig["plan_wait_s"] == pytest.approx(1.5) and fig["plans_sent_ahead"] == 1
+    assert overall([fig], records)["plan_wait_s"] == pytest.approx(1.5)
+    assert scene_figures(records[3:], None, 2)["plan_wait_s"] is None
+
+
 def test_wilson_interval_matches_the_closed_form_and_handles_the_edges():
     k, n, z = 37, 37, 1.959963984540054
     p = k / n

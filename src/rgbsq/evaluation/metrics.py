@@ -4,7 +4,9 @@ GSR = successful picks / attempted picks; clearance = objects placed in the targ
 dropped in the source bin; SQ errors (mRE [deg], mTE [mm], mCD [mm²], :mod:`rgbsq.metrics`) of
 the first planning round of each scene (the full packed bin), each fitted SQ matched to the
 ground truth by nearest centre (Hungarian, at most ``max_match_m`` apart); time per pick is the
-mean of the attempted picks' perception / fitting / planning [wall s] and motion [robot s].
+mean of the attempted picks' perception / fitting / planning [wall s] and motion [robot s];
+``plan_wait_s`` is the mean wall time an attempted pick's round waited for its plan (less than
+the three stages when the controller asked for it while placing the object before).
 
 The seed paper's GSR (Sec. IV-A: "successfully picked, transported, and placed objects" over "the
 total number of objects in the scene") is our clearance; our GSR divides by attempts instead.
@@ -76,6 +78,16 @@ def time_per_pick(records: Sequence[PickRecord]) -> dict[str, float | None]:
     return {k: float(np.mean([r.timings[k] for r in picks])) for k in TIME_KEYS}
 
 
+def plan_wait(records: Sequence[PickRecord]) -> dict[str, float | int | None]:
+    """Mean wall time the attempted picks' rounds waited for their plan [s] (None without
+    records of it) and how many of those plans were asked for during the place before."""
+    waits = [r for r in records if r.attempted and r.extra.get("plan_wait_s") is not None]
+    return {
+        "plan_wait_s": float(np.mean([r.extra["plan_wait_s"] for r in waits])) if waits else None,
+        "plans_sent_ahead": sum(bool(r.extra.get("plan_sent_ahead")) for r in waits),
+    }
+
+
 def scene_figures(
     records: Sequence[PickRecord], summary: Mapping[str, Any] | None, n_objects: int
 ) -> dict[str, Any]:
@@ -95,6 +107,7 @@ def scene_figures(
         "gsr": picks / attempts if attempts else None,
         "clearance": placed / dropped if dropped else None,
         "time_per_pick_s": time_per_pick(records),
+        **plan_wait(records),
         "stop_reason": (summary or {}).get("stop_reason", "controller did not finish"),
         "left_in_source_bin": list((summary or {}).get("left_in_source_bin") or []),
     }
@@ -135,6 +148,7 @@ def overall(scenes: Sequence[Mapping[str, Any]], records: Sequence[PickRecord]) 
         "objects": objects,
         "placed": placed,
         "time_per_pick_s": time_per_pick(records),
+        **plan_wait(records),
     }
 
 

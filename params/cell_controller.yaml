@@ -70,6 +70,13 @@ cell_controller:
     # TCP height above the target bin floor while carrying / at release [m]
     transfer_height: 0.32
     place_height: 0.20
+    # drop spots: a place_columns x place_rows grid spanning place_spread of the target bin's
+    # inner length and width; each pick of a run takes the next spot, the one farthest from
+    # those used before (1 x 1: always the centre, where placed objects piled up above the rim
+    # and were then counted outside both bins)
+    place_columns: 3
+    place_rows: 3
+    place_spread: 0.5
     # extra finger opening over the planner's width before closing [m]
     open_margin: 0.0
     # max joint change allowed between pre-grasp, grasp and lift on one IK branch [rad]

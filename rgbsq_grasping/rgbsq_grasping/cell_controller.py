@@ -151,6 +151,11 @@ _FLOAT_PARAMS = {
         (0.05, 1.0),
     ),
     "place_height": (0.20, "TCP height above the target bin floor at release [m]", (0.0, 1.0)),
+    "place_spread": (
+        0.5,
+        "the drop spots' grid spans this fraction of the target bin's inner length and width",
+        (0.0, 0.9),
+    ),
     "velocity_scale": (0.6, "fraction of the joint speed limits for free moves", (0.001, 1.0)),
     "acceleration_scale": (0.6, "fraction of the joint acceleration limits", (0.001, 1.0)),
     "approach_velocity_scale": (0.2, "speed fraction for descend/lift/lower", (0.001, 1.0)),
@@ -185,6 +190,12 @@ _FLOAT_PARAMS = {
     ),
 }
 _INT_PARAMS = {
+    "place_columns": (
+        3,
+        "drop spots along the target bin's x; each pick takes the next spot (1 x 1: the centre)",
+        (1, 10),
+    ),
+    "place_rows": (3, "drop spots along the target bin's y", (1, 10)),
     "max_attempts": (30, "picks the arm may try in one run", (1, 10000)),
     "max_rounds": (60, "planning rounds in one run (attempts + skipped)", (1, 10000)),
     "max_consecutive_failures": (
@@ -570,6 +581,7 @@ class CellController(Node):
         self._streak_pushes: list = []  # pushes since a grasp was last found (no repeats first)
         self._failed_grasps: list = []  # failed grasps since the last success (tried last)
         self._empty_answers = 0
+        self._placed_in_run = 0
         while True:
             reason = state.stop_reason()
             if reason:
@@ -859,7 +871,14 @@ class CellController(Node):
         cands = [cands[i] for i in untried_first([c[0] for c in cands], self._failed_grasps)]
         for T, width, instance, source in cands:
             try:
-                plan = plan_pick(T, min(width, grp.GAP_MAX_M), q, self.cell, self.pick_config)
+                plan = plan_pick(
+                    T,
+                    min(width, grp.GAP_MAX_M),
+                    q,
+                    self.cell,
+                    self.pick_config,
+                    place_slot=self._placed_in_run,
+                )
                 chosen = (T, width, instance, source)
                 break
             except (UnreachableGraspError, ValueError) as error:
@@ -893,6 +912,7 @@ class CellController(Node):
             extra["target_object"] = object_at_grasp(grasp["position"], gt)
         outcome, reason, motion = self._execute(plan, extra, counts)
         if outcome == "success":
+            self._placed_in_run += 1  # the next object goes to the next drop spot
             self._failed_grasps = []
         elif outcome == "failed":
             self._failed_grasps.append(FailedGrasp.from_tcp(T))

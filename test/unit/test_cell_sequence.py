@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from rgbsq.cell import PickConfig, UnreachableGraspError, plan_move, plan_pick, plan_retreat_up
+from rgbsq.cell import (
+    PickConfig,
+    UnreachableGraspError,
+    place_spots,
+    plan_move,
+    plan_pick,
+    plan_retreat_up,
+)
 from rgbsq.cell.sequence import elbow_up
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.robot import Q_HOME, fk_tcp
@@ -60,7 +67,7 @@ def test_sequence_poses_and_fk(T):
     assert np.allclose(poses["lift"][:3, 3], [T[0, 3], T[1, 3], lift_z])
     for name in ("above", "pregrasp", "lift"):
         assert np.allclose(poses[name][:3, :3], T[:3, :3] if not plan.flipped else grasp[:3, :3])
-    floor = CELL.target_bin.T_world_bin[:3, 3]
+    floor = CELL.target_bin.T_world_bin[:3, 3]  # slot 0: the bin centre
     assert np.allclose(poses["transfer"][:3, 3], floor + np.array([0.0, 0.0, cfg.transfer_height]))
     assert np.allclose(poses["place"][:3, 3], floor + np.array([0.0, 0.0, cfg.place_height]))
     # every joint solution reaches its pose (FK round trip through the robot base)
@@ -162,6 +169,44 @@ def test_bad_inputs():
         PickConfig(place_height=0.5, transfer_height=0.3)
     with pytest.raises(ConfigError):
         PickConfig(velocity_scale=0.0)
+
+
+def test_drop_spots_cover_the_target_bin_apart_and_each_once_per_cycle():
+    cfg = PickConfig()  # 3 x 3 over half the bin
+    spots = place_spots(CELL, cfg)
+    b = CELL.target_bin
+    local = (np.column_stack([spots, np.ones(len(spots))]) @ np.linalg.inv(b.T_world_bin).T)[:, :3]
+    lx, ly, _ = b.inner_size
+    assert len(spots) == 9 and len(np.unique(local.round(6), axis=0)) == 9
+    assert np.allclose(local[:, 2], 0.0)  # on the inner floor
+    assert np.allclose(np.ptp(local[:, 0]), 0.5 * lx) and np.allclose(
+        np.ptp(local[:, 1]), 0.5 * ly
+    )
+    assert np.allclose(local[0, :2], 0.0)  # the first object goes to the centre
+    # each next spot is the farthest from those used before: the second is a corner, and no two
+    # consecutive objects land on neighbouring spots
+    assert np.allclose(np.abs(local[1, :2]), [0.25 * lx, 0.25 * ly])
+    steps = np.linalg.norm(np.diff(local[:, :2], axis=0), axis=1)
+    assert steps.min() > 0.25 * ly - 1e-9, steps
+    assert np.allclose(
+        place_spots(CELL, PickConfig(place_columns=1, place_rows=1)), b.T_world_bin[:3, 3]
+    )
+    with pytest.raises(ConfigError):
+        PickConfig(place_columns=0)
+    with pytest.raises(ConfigError):
+        PickConfig(place_spread=1.0)
+
+
+def test_each_pick_of_a_run_places_above_its_own_spot():
+    cfg = PickConfig()
+    spots = place_spots(CELL, cfg)
+    T = _top_down(0.40, -0.28, 0.05, yaw=0.4)
+    for slot in range(len(spots) + 2):
+        plan = plan_pick(T, 0.04, Q_HOME, CELL, cfg, place_slot=slot)
+        spot = spots[slot % len(spots)]
+        place = plan.T_world_tcp["place"][:3, 3]
+        assert np.allclose(place, spot + np.array([0.0, 0.0, cfg.place_height])), (slot, place)
+        assert np.allclose(fk_tcp(plan.joints["place"]), plan.T_world_tcp["place"], atol=1e-6)
 
 
 def test_plan_move_home():

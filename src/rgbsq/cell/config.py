@@ -29,6 +29,10 @@ class PickConfig:
         lines run below it near the source bin.
     transfer_height: TCP height above the target bin floor while carrying the object [m].
     place_height: TCP height above the target bin floor where the gripper opens [m].
+    place_columns, place_rows: the drop spots, a grid over the target bin (columns along the
+        bin's x, rows along its y); each pick of a run takes the next spot (1, 1: always the
+        centre, where a pile of placed objects soon stands above the rim).
+    place_spread: the grid spans this fraction of the bin's inner length and width.
     velocity_scale, acceleration_scale: fraction of the UR5e limits for free moves.
     approach_velocity_scale: fraction of the velocity limit for descend / lift / lower moves.
     trajectory_dt: sample step of the trajectories sent to the controller [s].
@@ -44,6 +48,9 @@ class PickConfig:
     safe_height: float = 0.30
     transfer_height: float = 0.32
     place_height: float = 0.20
+    place_columns: int = 3
+    place_rows: int = 3
+    place_spread: float = 0.5
     velocity_scale: float = 0.6
     acceleration_scale: float = 0.6
     approach_velocity_scale: float = 0.2
@@ -66,6 +73,11 @@ class PickConfig:
                 f"place_height ({self.place_height}) must not exceed transfer_height "
                 f"({self.transfer_height})"
             )
+        for name in ("place_columns", "place_rows"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 10:
+                raise ConfigError(f"PickConfig.{name} must be an int in [1, 10], got {value!r}")
+        _check(self, "place_spread", 0.0, 0.9)
         for name in ("velocity_scale", "acceleration_scale", "approach_velocity_scale"):
             _check(self, name, 1e-3, 1.0)
         _check(self, "trajectory_dt", 1e-3, 0.1)

@@ -100,16 +100,46 @@ def top_down_like(T_world_tcp: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
+def place_spots(cell: CellConfig, cfg: PickConfig) -> np.ndarray:
+    """Drop spots (n, 3) on the target bin floor, world frame [m], in the order picks use them.
+
+    A place_columns × place_rows grid spanning place_spread of the bin's inner length and width,
+    ordered so that each spot is the one farthest from all spots used before it (starting at the
+    one nearest the centre): consecutive objects land apart, and each spot is used again only
+    after all others.
+    """
+    b = cell.target_bin
+    lx, ly, _ = b.inner_size
+
+    def offsets(n: int, length: float) -> np.ndarray:
+        return np.linspace(-0.5, 0.5, n) * cfg.place_spread * length if n > 1 else np.zeros(1)
+
+    xs, ys = offsets(cfg.place_columns, lx), offsets(cfg.place_rows, ly)
+    grid = np.array([(x, y) for x in xs for y in ys], dtype=float).reshape(-1, 2)
+    order = [int(np.argmin(np.linalg.norm(grid, axis=1)))]
+    while len(order) < len(grid):
+        gaps = np.linalg.norm(grid[:, None] - grid[order][None], axis=-1).min(axis=1)
+        gaps[order] = -1.0
+        order.append(int(np.argmax(gaps)))
+    local = np.column_stack([grid[order], np.zeros(len(grid)), np.ones(len(grid))])
+    return (local @ b.T_world_bin.T)[:, :3]
+
+
 def place_poses(
-    T_world_grasp: np.ndarray, cell: CellConfig, cfg: PickConfig, keep_orientation: bool
+    T_world_grasp: np.ndarray,
+    cell: CellConfig,
+    cfg: PickConfig,
+    keep_orientation: bool,
+    spot: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(T_world_transfer, T_world_place) above the target bin centre (4, 4) each."""
-    T_bin = cell.target_bin.T_world_bin
+    """(T_world_transfer, T_world_place) (4, 4) each, above ``spot`` ((3,) on the target bin
+    floor, world [m]; default its centre)."""
+    floor = cell.target_bin.T_world_bin[:3, 3] if spot is None else np.asarray(spot, float)
     R = T_world_grasp[:3, :3] if keep_orientation else top_down_like(T_world_grasp)
     transfer, place = np.eye(4), np.eye(4)
     transfer[:3, :3] = place[:3, :3] = R
-    transfer[:3, 3] = T_bin[:3, 3] + [0.0, 0.0, cfg.transfer_height]
-    place[:3, 3] = T_bin[:3, 3] + [0.0, 0.0, cfg.place_height]
+    transfer[:3, 3] = floor + np.array([0.0, 0.0, cfg.transfer_height])
+    place[:3, 3] = floor + np.array([0.0, 0.0, cfg.place_height])
     return transfer, place
 
 
@@ -152,11 +182,17 @@ def _raised(T: np.ndarray, z: float) -> np.ndarray:
 
 
 def solve_branch(
-    T_world_grasp: np.ndarray, q_current: np.ndarray, cell: CellConfig, cfg: PickConfig
+    T_world_grasp: np.ndarray,
+    q_current: np.ndarray,
+    cell: CellConfig,
+    cfg: PickConfig,
+    spot: np.ndarray | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """TCP poses and joints of POSE_NAMES on one consistent branch (raises UnreachableGraspError).
 
-    T_world_grasp: (4, 4) TCP at the grasp (z = approach); q_current: (6,) joints [rad].
+    T_world_grasp: (4, 4) TCP at the grasp (z = approach); q_current: (6,) joints [rad];
+    spot: (3,) drop spot on the target bin floor [m] (default, and fallback where the spot's
+    poses cannot be reached: the bin centre).
     """
     T_base_world = invert_transform(np.asarray(cell.T_world_base, dtype=float))
     approach = T_world_grasp[:3, 2]
@@ -187,8 +223,9 @@ def solve_branch(
             )
         joints[name] = q_next
     last_error = None
-    for keep in (True, False):
-        transfer, place = place_poses(T_world_grasp, cell, cfg, keep_orientation=keep)
+    spots = [None] if spot is None else [spot, None]
+    for spot_i, keep in itertools.product(spots, (True, False)):
+        transfer, place = place_poses(T_world_grasp, cell, cfg, keep_orientation=keep, spot=spot_i)
         q_t = _near_elbow_up(T_base_world @ transfer, joints["lift"])
         q_p = None if q_t is None else _near(T_base_world @ place, q_t)
         if q_t is None or q_p is None:
@@ -209,12 +246,15 @@ def plan_pick(
     q_current: np.ndarray,
     cell: CellConfig,
     cfg: PickConfig | None = None,
+    place_slot: int = 0,
 ) -> PickPlan:
     """Plan the whole pick of one grasp.
 
     T_world_grasp: (4, 4) TCP pose at the grasp in the world frame (z = approach, x = closing).
     width: finger opening before closing [m] (0 .. 0.085; plus ``cfg.open_margin``).
     q_current: (6,) current arm joints [rad], order rgbsq.robot.JOINT_NAMES.
+    place_slot: which drop spot (:func:`place_spots`, cyclic) the object goes to, e.g. the
+        number of objects placed so far in the run.
     Raises UnreachableGraspError (no consistent branch) or InvalidInputError (bad input).
     """
     cfg = cfg or PickConfig()
@@ -224,10 +264,12 @@ def plan_pick(
         raise InvalidInputError(f"q_current must be 6 finite angles [rad], got {q_current!r}")
     if not (np.isfinite(width) and 0.0 <= width <= grp.GAP_MAX_M + 1e-9):
         raise InvalidInputError(f"width must be in [0, {grp.GAP_MAX_M}] m, got {width}")
+    spots = place_spots(cell, cfg)
+    spot = spots[int(place_slot) % len(spots)]
     best, best_cost, errors = None, np.inf, []
     for flipped, Tg in ((False, T), (True, T @ _FLIP_Z)):
         try:
-            poses, joints = solve_branch(Tg, q0, cell, cfg)
+            poses, joints = solve_branch(Tg, q0, cell, cfg, spot)
         except UnreachableGraspError as error:
             errors.append(error)
             continue

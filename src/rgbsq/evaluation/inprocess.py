@@ -331,7 +331,14 @@ def run_scene(
         ranked = [ranked[i] for i in untried_first([c.T_world_tcp for c in ranked], failed)]
         for c in ranked:
             try:
-                plan = plan_pick(c.T_world_tcp, c.opening, q, session.config.cell, cfg)
+                plan = plan_pick(
+                    c.T_world_tcp,
+                    c.opening,
+                    q,
+                    session.config.cell,
+                    cfg,
+                    place_slot=sum(a.outcome == "success" for a in picks),
+                )
                 chosen = c
                 break
             except UnreachableGraspError:

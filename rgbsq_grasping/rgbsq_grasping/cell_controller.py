@@ -586,7 +586,12 @@ class CellController(Node):
             reason = state.stop_reason()
             if reason:
                 break
-            counts = self._counts()
+            try:
+                counts = self._counts()
+            except Unavailable as error:  # shutdown between rounds, or the bridge stayed away
+                stopped = self._stop.is_set()
+                state.finish("stopped: shutdown requested" if stopped else f"gave up: {error}")
+                break
             if counts is not None and counts[0] == 0:
                 state.finish("bin clear: no object left in the source bin")
                 break

@@ -99,7 +99,9 @@ def _controller(graph, log: Path, **parameters):
 @pytest.mark.slow
 def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path):
     log = tmp_path / "picks.jsonl"
-    _bridge(node_graph)
+    # 6 objects: with plan_while_placing a pick may already hold its next plan when the planner
+    # dies, and 3 picks could clear the bin before the bridge restart
+    _bridge(node_graph, n_objects=6)
     _standin(node_graph)
     controller = _controller(
         node_graph,

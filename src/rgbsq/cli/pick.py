@@ -118,10 +118,16 @@ def _demo(args) -> int:
         source = r.grasp.get("source")
         where += f", {source} grasp" if source else ""
         t = r.timings
+        wait = r.extra.get("plan_wait_s")
+        waited = ""
+        if wait is not None:  # how much of the plan the arm waited for (sent ahead or not)
+            ahead = ", sent while placing" if r.extra.get("plan_sent_ahead") else ""
+            waited = f", waited {wait:.2f} s{ahead}"
         print(
             f"round {r.attempt:2d}: {r.outcome:8s} object #{r.instance}{name}{where} "
             f"(perception {t['perception']:.2f} s, fitting {t['fitting']:.2f} s, "
-            f"planning {t['planning']:.2f} s, motion {t['motion']:.2f} robot s) {r.reason}"
+            f"planning {t['planning']:.2f} s{waited}, motion {t['motion']:.2f} robot s) "
+            f"{r.reason}"
         )
     paths = pick_figures(records, CellConfig(), out, result["pipeline_note"])
     write_json_atomic(out / "summary.json", result)

@@ -113,7 +113,8 @@ class PlanAnswer:
     scene / ground_truth: SQ dicts (fitted / true, source bin); timings: perception, fitting,
     planning [s]; stages: the finer stage breakdown {"perception/masks": s, ...};
     requested: time.monotonic() when the request was sent [s]; prefetched: it was sent during
-    the previous pick's place (plan_while_placing); wait_s: how long the round waited for it.
+    the previous pick's place (plan_while_placing); wait_s: how long the round waited for it,
+    from the round's start (in simulation this includes reading the true SQs) [s].
     """
 
     success: bool
@@ -589,8 +590,7 @@ class CellController(Node):
             try:
                 counts = self._counts()
             except Unavailable as error:  # shutdown between rounds, or the bridge stayed away
-                stopped = self._stop.is_set()
-                state.finish("stopped: shutdown requested" if stopped else f"gave up: {error}")
+                state.finish(self._unavailable_reason(error))
                 break
             if counts is not None and counts[0] == 0:
                 state.finish("bin clear: no object left in the source bin")
@@ -599,8 +599,7 @@ class CellController(Node):
                 # a failed object is not named by its id; rgbsq.cell.retry orders its grasps last
                 record = self._round(state.rounds + 1, counts)
             except Unavailable as error:
-                stopped = self._stop.is_set()
-                state.finish("stopped: shutdown requested" if stopped else f"gave up: {error}")
+                state.finish(self._unavailable_reason(error))
                 break
             except Exception as error:  # a fault inside one round (seen: an rclpy executor race
                 # in list.remove): that round is an error, the run goes on from where the arm is
@@ -653,6 +652,11 @@ class CellController(Node):
             )
             summary["outside_bins"] = sorted(o["name"] for o in outside_both_bins(final))
         self._publish_summary(summary)
+
+    def _unavailable_reason(self, error: Unavailable) -> str:
+        """The stop reason of a run that a missing answer ended: a requested shutdown, or a
+        server that stayed away for unavailable_timeout_s."""
+        return "stopped: shutdown requested" if self._stop.is_set() else f"gave up: {error}"
 
     def _clear_view(self) -> bool:
         """Move to the home joints (out of the camera's view) when clear_view_after_failure:

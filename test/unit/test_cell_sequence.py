@@ -15,7 +15,7 @@ from rgbsq.cell.sequence import elbow_up
 from rgbsq.errors import ConfigError, InvalidInputError
 from rgbsq.robot import Q_HOME, fk_tcp
 from rgbsq.robot import gripper as grp
-from rgbsq.sim.config import CellConfig
+from rgbsq.sim.config import BinConfig, CellConfig
 
 CELL = CellConfig()
 
@@ -207,6 +207,29 @@ def test_each_pick_of_a_run_places_above_its_own_spot():
         place = plan.T_world_tcp["place"][:3, 3]
         assert np.allclose(place, spot + np.array([0.0, 0.0, cfg.place_height])), (slot, place)
         assert np.allclose(fk_tcp(plan.joints["place"]), plan.T_world_tcp["place"], atol=1e-6)
+
+
+def test_a_drop_spot_out_of_reach_falls_back_to_the_bin_centre():
+    # a target bin at the edge of the arm's reach: its far spots have no IK, its centre has
+    cell = CellConfig(target_bin=BinConfig(centre=(0.55, 0.55)))
+    cfg = PickConfig(place_spread=0.9)
+    spots = place_spots(cell, cfg)
+    centre = cell.target_bin.T_world_bin[:3, 3]
+    T = _top_down(0.40, -0.28, 0.05, yaw=0.4)
+    up = np.array([0.0, 0.0, cfg.place_height])
+    at_spot = at_centre = 0
+    for slot, spot in enumerate(spots):
+        plan = plan_pick(T, 0.04, Q_HOME, cell, cfg, place_slot=slot)
+        place = plan.T_world_tcp["place"][:3, 3]
+        far = np.linalg.norm(spot[:2]) > np.linalg.norm(centre[:2]) + 0.05
+        if np.allclose(place, spot + up):
+            at_spot += 1
+        else:
+            assert far, (slot, spot)  # only spots farther out than the centre fall back
+            assert np.allclose(place, centre + up), (slot, place)
+            at_centre += 1
+        assert np.allclose(fk_tcp(plan.joints["place"]), plan.T_world_tcp["place"], atol=1e-6)
+    assert at_spot >= 3 and at_centre >= 3, (at_spot, at_centre)
 
 
 def test_plan_move_home():

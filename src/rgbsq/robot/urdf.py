@@ -102,10 +102,11 @@ def _box(size, centre, rgba: str) -> str:
 
 _GREY, _BLUE, _DARK = "0.7 0.7 0.72 1", "0.35 0.55 0.8 1", "0.15 0.15 0.15 1"
 
-# Per link: list of (radius, length, centre, axis) cylinders in the link frame (joint k on z).
+#: Per link: list of (radius, length, centre, axis) cylinders in the link frame (joint k on z),
+#: the arm's visual and collision geometry (also sampled by :mod:`rgbsq.robot.surface`).
 # Upper arm / forearm tubes sit 138 mm / 7 mm along the joint-2 axis (UR5e shoulder and elbow
 # offsets; d4 = 0.1333 is their difference plus the wrist-1 housing).
-_ARM_SHAPES: dict[str, list[tuple[float, float, tuple[float, float, float], str]]] = {
+ARM_CYLINDERS: dict[str, list[tuple[float, float, tuple[float, float, float], str]]] = {
     "base_link": [(0.075, 0.09, (0.0, 0.0, 0.045), "z")],
     "shoulder_link": [
         (0.060, 0.10, (0.0, 0.0, 0.1), "z"),
@@ -127,7 +128,7 @@ _ARM_SHAPES: dict[str, list[tuple[float, float, tuple[float, float, float], str]
 
 
 def _arm_link(name: str, mass: float, com=None) -> str:
-    shapes = _ARM_SHAPES[name]
+    shapes = ARM_CYLINDERS[name]
     r, h, c, axis = shapes[0]
     c = c if com is None else com
     i3 = _cyl_inertia(mass, r, h)

@@ -1,0 +1,105 @@
+"""Points on the arm's and the gripper's surfaces for joint angles: the URDF's own shapes.
+
+The shapes are those of :mod:`rgbsq.robot.urdf` (the cylinders of each arm link, the 2F-85's
+coupling, housing and fingers), placed by the analytic forward kinematics, so no simulator is
+needed: a real cell can ask what the arm covers from its measured joint states. The fingers are
+taken fully open (the widest the gripper can be), so the points cover the gripper at any width.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from rgbsq.robot import gripper as grp
+from rgbsq.robot import urdf
+from rgbsq.robot.kinematics import link_frames
+from rgbsq.robot.ur5e import LINK_NAMES
+
+_AXES = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}  # (u, v, along) index per axis
+
+
+def _cylinder(radius: float, length: float, centre, axis: str, spacing: float) -> np.ndarray:
+    """Points (n, 3) on a closed cylinder's side and caps, in its link frame [m]."""
+    n_around = max(8, int(np.ceil(2 * np.pi * radius / spacing)))
+    n_along = max(2, int(np.ceil(length / spacing)) + 1)
+    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    h = np.linspace(-length / 2, length / 2, n_along)
+    ring = np.stack([np.cos(a), np.sin(a)], axis=1)
+    side = np.concatenate([np.column_stack([radius * ring, np.full(n_around, z)]) for z in h])
+    caps = [np.zeros((1, 3))]
+    for r in np.arange(spacing, radius, spacing):
+        caps.append(np.column_stack([r * ring, np.zeros(n_around)]))
+    disc = np.concatenate(caps)
+    cap_offset = np.array([0.0, 0.0, length / 2])
+    local = np.concatenate([side, disc - cap_offset, disc + cap_offset])
+    u, v, w = _AXES[axis]
+    out = np.empty_like(local)
+    out[:, u], out[:, v], out[:, w] = local[:, 0], local[:, 1], local[:, 2]
+    return out + np.asarray(centre, dtype=float)
+
+
+def _box(size, centre, spacing: float) -> np.ndarray:
+    """Points (n, 3) on a box's faces (a grid of about ``spacing``) [m]."""
+    axes = [np.linspace(-s / 2, s / 2, max(2, int(np.ceil(s / spacing)) + 1)) for s in size]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    on_face = np.any(np.isclose(np.abs(grid), np.asarray(size) / 2), axis=1)
+    return grid[on_face] + np.asarray(centre, dtype=float)
+
+
+def _gripper_points(spacing: float) -> np.ndarray:
+    """Points (n, 3) of the 2F-85 in the tool0 frame, fingers fully open [m]."""
+    z_body = urdf.COUPLING_HEIGHT + urdf.BODY_HEIGHT / 2
+    parts = [
+        _cylinder(
+            urdf.COUPLING_RADIUS,
+            urdf.COUPLING_HEIGHT,
+            (0, 0, urdf.COUPLING_HEIGHT / 2),
+            "z",
+            spacing,
+        ),
+        _box((*urdf.BODY_SIZE_XY, urdf.BODY_HEIGHT), (0, 0, z_body), spacing),
+    ]
+    z_tcp = grp.TCP_OFFSET_M
+    z_base = urdf.COUPLING_HEIGHT + urdf.BODY_HEIGHT
+    length = z_tcp + urdf.PAD_LENGTH / 2 - z_base
+    thickness = urdf.PAD_THICKNESS + urdf.BAR_THICKNESS
+    for sign in (1.0, -1.0):
+        x = sign * (grp.GAP_MAX_M / 2 + thickness / 2)
+        size = (thickness, max(urdf.PAD_WIDTH, urdf.BAR_WIDTH), length)
+        parts.append(_box(size, (x, 0.0, z_base + length / 2), spacing))
+    return np.concatenate(parts)
+
+
+def _link_points(spacing: float) -> list[np.ndarray]:
+    """Points of base_link, then of each LINK_NAMES link, in their link frames [m]."""
+    names = ("base_link", *LINK_NAMES)
+    return [
+        np.concatenate([_cylinder(*shape, spacing) for shape in urdf.ARM_CYLINDERS[name]])
+        for name in names
+    ]
+
+
+def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
+    """Points on the arm and gripper surfaces in ``base_link``, (..., N, 3) [m], for joints
+    ``q`` (..., 6) [rad]; neighbouring points lie about ``spacing`` [m] apart.
+
+    URDF link ``k`` (shoulder .. wrist 3) turns with joint ``k`` about the z of DH frame ``k``,
+    so its frame is ``link_frames(q)[k] @ Rz(q_k)``; the gripper is fixed to tool0.
+    """
+    q = np.asarray(q, dtype=float)
+    F = link_frames(q)  # (..., 7, 4, 4)
+    c, s = np.cos(q), np.sin(q)
+    Rz = np.zeros((*q.shape, 4, 4))
+    Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1] = c, -s, s, c
+    Rz[..., 2, 2] = Rz[..., 3, 3] = 1.0
+    frames = F[..., :6, :, :] @ Rz  # (..., 6, 4, 4): URDF frames of the six moving links
+    links = _link_points(spacing)
+    out = [np.broadcast_to(links[0], (*q.shape[:-1], *links[0].shape))]
+    for k, pts in enumerate(links[1:]):
+        T = frames[..., k, :, :]
+        out.append(pts @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
+    T = F[..., 6, :, :]
+    g = _gripper_points(spacing)
+    out.append(g @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
+    return np.concatenate(out, axis=-2)

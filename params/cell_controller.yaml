@@ -18,11 +18,16 @@ cell_controller:
     # home joint angles (shoulder_pan .. wrist_3) [rad]; visited at the start and end of a run
     home: [0.0, -1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
     go_home: true
-    # ask plan_grasp for the next pick as soon as the arm is above the target bin (after the
-    # transfer move, out of the camera's view): the next image, fitting and planning then run
-    # while the object is lowered and released and the arm retreats. The answer is used only
-    # after a successful pick; otherwise it is awaited, dropped, and the next round plans anew
+    # ask plan_grasp for the next pick as soon as the carrying arm has left the camera's view of
+    # the source bin during the transfer move (its measured joints against the arm's geometry):
+    # the next image, fitting and planning then run while the object is carried, lowered and
+    # released. The answer is used only after a successful pick; otherwise it is awaited,
+    # dropped, and the next round plans anew
     plan_while_placing: true
+    # an arm point (URDF shapes, fingers fully open) projected within this many pixels of the
+    # source bin's image region counts as hiding it: the request above waits until none does,
+    # a fresh request with the arm in view moves home first, and a home in view is refused
+    view_margin_px: 25.0
     # after a failed pick, a push or an error the arm is above the source bin and would hide
     # the object it just dropped or pushed: move home before the next image (from low in the
     # bin straight up first); when the arm cannot get out of the view, the run stops

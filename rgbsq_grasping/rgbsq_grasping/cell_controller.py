@@ -34,6 +34,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
@@ -62,8 +63,10 @@ from rgbsq.cell import (
     read_until,
     stage_details,
 )
+from rgbsq.cell.arm_view import SourceBinView
 from rgbsq.cell.attribution import object_at_grasp
 from rgbsq.cell.retry import FailedGrasp, untried_first
+from rgbsq.errors import ConfigError, RgbsqError
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
@@ -172,6 +175,13 @@ _FLOAT_PARAMS = {
     "grip_speed": (0.10, "per-finger closing speed [m/s]", (0.02, 0.15)),
     "plan_timeout_s": (120.0, "max wait for one plan_grasp answer [s]", (1.0, 3600.0)),
     "service_timeout_s": (10.0, "max wait for a sim service answer [s]", (0.5, 600.0)),
+    "view_margin_px": (
+        25.0,
+        "an arm point projected this close to the source bin's image region counts as hiding "
+        "it [px]: the prefetch waits until no point does, a fresh plan request with the arm in "
+        "view first moves home, and a home pose in view is refused at start",
+        (0.0, 200.0),
+    ),
     "placement_settle_s": (
         PLACEMENT_SETTLE_S,
         "after the release, how long the target bin count may take to go up (an object still "
@@ -244,9 +254,10 @@ _BOOL_PARAMS = {
     "go_home": (True, "move to the home joints at the start and end of a run"),
     "plan_while_placing": (
         True,
-        "ask plan_grasp for the next pick as soon as the arm is above the target bin (after "
-        "the transfer move), so perception, fitting and planning run while the object is "
-        "lowered and released and the arm retreats; the answer is used only when the pick "
+        "ask plan_grasp for the next pick as soon as the carrying arm has left the camera's "
+        "view of the source bin during the transfer move (measured joints against the arm's "
+        "geometry, see view_margin_px), so perception, fitting and planning run while the "
+        "object is carried, lowered and released; the answer is used only when the pick "
         "succeeds (else it is awaited, dropped and the next round plans anew); false: plan "
         "only when the pick has ended",
     ),
@@ -295,6 +306,12 @@ class CellController(Node):
         if p("planner_mode") not in ("service", "ground_truth"):
             raise ValueError(
                 f"planner_mode must be service or ground_truth, got {p('planner_mode')!r}"
+            )
+        self._view = SourceBinView.of(self.cell, p("view_margin_px"))
+        if self._view.arm_hides_bin(np.array(p("home"))):
+            raise ConfigError(
+                "the home joints put the arm in the camera's view of the source bin (every image "
+                "taken there would show it): choose another home, or a smaller view_margin_px"
             )
         self._oracle = None
         if p("planner_mode") == "ground_truth":
@@ -386,14 +403,17 @@ class CellController(Node):
         self._worker.start()
 
     # -- waiting helpers (worker thread only) --------------------------------------------------
-    def _wait(self, future, timeout_s: float, what: str, last_progress=None):
+    def _wait(self, future, timeout_s: float, what: str, last_progress=None, on_poll=None):
         """The future's result, or Unavailable after ``timeout_s`` [s]; ``last_progress``: a
         callable giving the time.monotonic() of the last feedback, each of which extends the
-        wait by action_margin_s (a slowed simulator or robot is not a dead one)."""
+        wait by action_margin_s (a slowed simulator or robot is not a dead one); ``on_poll``:
+        called every 50 ms while waiting."""
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
         deadline = time.monotonic() + timeout_s
         while not done.wait(0.05):
+            if on_poll is not None:
+                on_poll()
             limit = deadline
             if last_progress is not None and last_progress() is not None:
                 limit = max(deadline, last_progress() + self.p("action_margin_s"))
@@ -428,7 +448,7 @@ class CellController(Node):
             client.remove_pending_request(future)
             raise
 
-    def _action(self, client, goal, timeout_s: float, name: str):
+    def _action(self, client, goal, timeout_s: float, name: str, on_poll=None):
         if not client.wait_for_server(timeout_sec=self.p("wait_for_server_s")):
             raise Unavailable(f"action {name} is not available")
         progress: list[float] = []
@@ -450,6 +470,7 @@ class CellController(Node):
                 timeout_s,
                 name,
                 last_progress=lambda: progress[-1] if progress else None,
+                on_poll=on_poll,
             )
         except Unavailable:
             handle.cancel_goal_async()
@@ -476,7 +497,7 @@ class CellController(Node):
             time.sleep(0.05)
 
     # -- robot commands ------------------------------------------------------------------------
-    def _send_trajectory(self, traj) -> tuple[bool, str]:
+    def _send_trajectory(self, traj, on_poll=None) -> tuple[bool, str]:
         msg = JointTrajectoryMsg(joint_names=list(traj.joint_names))
         for t, q, v in zip(traj.times, traj.positions, traj.velocities, strict=True):
             if t <= 1e-9:  # like a JTC, the controller starts from the measured state
@@ -487,7 +508,11 @@ class CellController(Node):
             msg.points.append(point)
         goal = FollowJointTrajectory.Goal(trajectory=msg)
         wrapped = self._action(
-            self._arm, goal, traj.duration + self.p("action_margin_s"), "follow_joint_trajectory"
+            self._arm,
+            goal,
+            traj.duration + self.p("action_margin_s"),
+            "follow_joint_trajectory",
+            on_poll=on_poll,
         )
         if wrapped is None:
             return False, "trajectory goal rejected"
@@ -658,6 +683,25 @@ class CellController(Node):
         server that stayed away for unavailable_timeout_s."""
         return "stopped: shutdown requested" if self._stop.is_set() else f"gave up: {error}"
 
+    def _out_of_view(self) -> None:
+        """Before a fresh plan request (whose image is taken after it): an arm that hides part
+        of the source bin from the camera moves home first (the home joints were checked out
+        of the view at start)."""
+        try:
+            q, _ = self._current()
+            if not self._view.arm_hides_bin(q):
+                return
+            self.get_logger().warn(
+                "the arm hides part of the source bin from the camera: moving home before the "
+                "next image"
+            )
+            ok, why, _duration = self._move_to(np.array(self.p("home")))
+        except Unavailable as error:  # the request below waits for what is missing
+            self.get_logger().warn(f"could not check or clear the camera's view: {error}")
+            return
+        if not ok:
+            self.get_logger().error(f"could not move out of the camera's view: {why}")
+
     def _clear_view(self) -> bool:
         """Move to the home joints (out of the camera's view) when clear_view_after_failure:
         a failed pick, a push or an error leaves the arm above the source bin, where it hides
@@ -734,6 +778,7 @@ class CellController(Node):
                 self.get_logger().warn(f"{error}; planning anew")
         prefetched = response is not None
         if response is None:
+            self._out_of_view()
             request = PlanGrasp.Request(target_instance_id=int(target))
             response = self._retrying(
                 "plan_grasp",
@@ -784,14 +829,55 @@ class CellController(Node):
         )
 
     def _start_prefetch(self) -> None:
-        """Send the next round's plan_grasp request now (plan_while_placing; the arm is above
-        the target bin, out of the camera's view); a planner not up yet is simply not asked."""
+        """Send the next round's plan_grasp request now (plan_while_placing; the carrying arm
+        is out of the camera's view); a planner not up yet is simply not asked."""
         if not self.p("plan_while_placing") or self._oracle is not None:
             return
         if self._prefetch is not None or not self._plan_client.service_is_ready():
             return
         request = PlanGrasp.Request(target_instance_id=0)
         self._prefetch = PendingPlan(self._plan_client.call_async(request), time.monotonic())
+
+    def _prefetch_if_clear(self, extra: dict, progress: float) -> None:
+        """Send the next plan request now if the measured arm leaves the source bin in view;
+        ``progress``: how far through the transfer move (0..1), recorded with the request."""
+        with self._lock:
+            js = self._joints
+        if js is None or self._view.arm_hides_bin(js[1]):
+            return
+        self._start_prefetch()
+        if self._prefetch is not None:
+            extra["plan_sent_at_transfer"] = round(float(progress), 2)
+
+    def _prefetch_once_clear(self, traj, extra: dict):
+        """A poll for the transfer move's wait (plan_while_placing): it sends the next plan
+        request once the arm has passed the move's first sample from which the planned path
+        stays out of the source bin's view and the measured joints are out of it too; None
+        when the move ends in the view (then no request goes out while placing)."""
+        if not self.p("plan_while_placing") or self._oracle is not None:
+            return None
+        start = self._view.clear_from(traj.positions)
+        if start is None:
+            self.get_logger().warn(
+                "the transfer pose leaves the arm in the camera's view of the source bin: the "
+                "next plan is asked for only after the place (check the cell layout)",
+                throttle_duration_sec=60.0,
+            )
+            return None
+        last = max(len(traj.positions) - 1, 1)
+
+        def poll() -> None:
+            if self._prefetch is not None:
+                return
+            with self._lock:
+                js = self._joints
+            if js is None:
+                return
+            i = int(np.argmin(np.abs(traj.positions - js[1]).max(axis=1)))
+            if i >= start:
+                self._prefetch_if_clear(extra, progress=i / last)
+
+        return poll
 
     def _take_prefetch(self) -> PendingPlan | None:
         pending, self._prefetch = self._prefetch, None
@@ -987,7 +1073,10 @@ class CellController(Node):
                     if np.max(np.abs(q_now - traj.positions[0])) > 0.02:
                         # contact (closing on an object) moved the arm: rejoin from where it is
                         traj = plan_move(q_now, traj.positions[-1], self._slow_config)
-                    ok, why = self._send_trajectory(traj)
+                    watch = None
+                    if step.name == "transfer" and not push:
+                        watch = self._prefetch_once_clear(traj, extra)
+                    ok, why = self._send_trajectory(traj, on_poll=watch)
                     if not ok and "trajectory error -1" in why:
                         # the arm was not where the step starts (e.g. knocked by contact while
                         # settling): rejoin once from the measured joints, slowly
@@ -1001,8 +1090,8 @@ class CellController(Node):
                 if not ok:
                     self._gripper_safe(0.0)
                     return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
-                if step.name == "transfer" and not push:  # above the target bin: out of view
-                    self._start_prefetch()
+                if step.name == "transfer" and not push and self._prefetch is None:
+                    self._prefetch_if_clear(extra, progress=1.0)
                 if step.name == "lift":
                     _, knuckle = self._current(newer_than=time.monotonic())
                     held_now, gap = held_after_close(knuckle, self.p("min_held_gap"))
@@ -1079,7 +1168,7 @@ class CellController(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
+def main(args=None) -> int:
     # SIGINT / SIGTERM stop the run first (the arm's goal is cancelled, the summary written)
     # and only then shut ROS down: with rclpy's own handler the context died under the run
     stop = threading.Event()
@@ -1087,6 +1176,7 @@ def main(args=None) -> None:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     node = None
+    code = 0
     try:
         node = CellController()
         executor = MultiThreadedExecutor(num_threads=4)
@@ -1102,11 +1192,15 @@ def main(args=None) -> None:
                 executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (RgbsqError, ParameterException) as error:  # bad parameters or cell layout
+        rclpy.logging.get_logger("cell_controller").fatal(f"cannot start: {error}")
+        code = 1
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return code
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

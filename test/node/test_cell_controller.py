@@ -217,7 +217,8 @@ def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
 @pytest.mark.slow
 def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_path):
     """plan_while_placing: after a successful pick the next round uses the answer to a request
-    sent while the object was still carried (the stand-in saw it in neither bin), and waited
+    sent while the object was still carried (the stand-in saw it in neither bin), part-way
+    through the transfer move (once the arm had left the camera's view), and waited
     for it no longer than a fresh plan; with the option off, the request comes after the
     object has landed. Two picks from the same seeded scene each way."""
     _bridge(node_graph, n_objects=3)
@@ -240,11 +241,32 @@ def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_p
         first, second = (r["extra"] for r in records)
         assert first["plan_sent_ahead"] is False, first  # nothing was placed before it
         assert second["plan_sent_ahead"] is ahead, second
+        if ahead:  # sent as soon as the carrying arm had left the source bin's view
+            assert 0.0 < second["plan_sent_at_transfer"] < 1.0, second
         assert "in neither bin 0" in first["plan_message"], first["plan_message"]
         held_at_request[ahead] = second["plan_message"]
         node_graph.stop(["cell_controller"])
     assert "target bin 0, in neither bin 1" in held_at_request[True], held_at_request
     assert "target bin 1, in neither bin 0" in held_at_request[False], held_at_request
+
+
+def test_a_home_pose_in_the_cameras_view_is_refused_at_start(node_graph, tmp_path):
+    """Every image after a failed pick is taken at home: a home over the source bin would put
+    the gripper into each of them, so the controller refuses it with a message, no traceback."""
+    from rgbsq.cell import PickConfig, plan_pick
+    from rgbsq.sim.config import CellConfig
+
+    cell = CellConfig(robot="off")
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = cell.source_bin.T_world_bin[:3, 3] + np.array([0.0, 0.0, 0.20])
+    q_over_bin = plan_pick(T, 0.05, np.array(PickConfig().home), cell).joints["grasp"]
+    controller = _controller(node_graph, tmp_path / "picks.jsonl", home=q_over_bin.tolist())
+    assert wait_until(lambda: not controller.alive, 30.0), controller.log_tail()
+    log = controller.log_tail()
+    assert controller.process.returncode == 1, log
+    assert "cannot start" in log and "home joints put the arm in the camera's view" in log, log
+    assert "Traceback" not in log, log
 
 
 @pytest.mark.slow

@@ -63,7 +63,7 @@ from rgbsq.cell import (
     read_until,
     stage_details,
 )
-from rgbsq.cell.arm_view import SourceBinView
+from rgbsq.cell.arm_view import HeldObject, SourceBinView
 from rgbsq.cell.attribution import object_at_grasp
 from rgbsq.cell.retry import FailedGrasp, untried_first
 from rgbsq.errors import ConfigError, RgbsqError
@@ -838,25 +838,27 @@ class CellController(Node):
         request = PlanGrasp.Request(target_instance_id=0)
         self._prefetch = PendingPlan(self._plan_client.call_async(request), time.monotonic())
 
-    def _prefetch_if_clear(self, extra: dict, progress: float) -> None:
-        """Send the next plan request now if the measured arm leaves the source bin in view;
-        ``progress``: how far through the transfer move (0..1), recorded with the request."""
+    def _prefetch_if_clear(self, extra: dict, progress: float, held: HeldObject | None) -> None:
+        """Send the next plan request now if neither the measured arm nor the object it carries
+        (``held``) hides the source bin; ``progress``: how far through the transfer move (0..1),
+        recorded with the request."""
         with self._lock:
             js = self._joints
-        if js is None or self._view.arm_hides_bin(js[1]):
+        if js is None or self._view.arm_hides_bin(js[1], held):
             return
         self._start_prefetch()
         if self._prefetch is not None:
             extra["plan_sent_at_transfer"] = round(float(progress), 2)
 
-    def _prefetch_once_clear(self, traj, extra: dict):
+    def _prefetch_once_clear(self, traj, extra: dict, held: HeldObject | None):
         """A poll for the transfer move's wait (plan_while_placing): it sends the next plan
-        request once the arm has passed the move's first sample from which the planned path
-        stays out of the source bin's view and the measured joints are out of it too; None
-        when the move ends in the view (then no request goes out while placing)."""
+        request once the arm has passed the move's first sample from which the planned path,
+        with the carried object (``held``), stays out of the source bin's view and the measured
+        joints are out of it too; None when the move ends in the view (then no request goes
+        out while placing)."""
         if not self.p("plan_while_placing") or self._oracle is not None:
             return None
-        start = self._view.clear_from(traj.positions)
+        start = self._view.clear_from(traj.positions, held)
         if start is None:
             self.get_logger().warn(
                 "the transfer pose leaves the arm in the camera's view of the source bin: the "
@@ -875,7 +877,7 @@ class CellController(Node):
                 return
             i = int(np.argmin(np.abs(traj.positions - js[1]).max(axis=1)))
             if i >= start:
-                self._prefetch_if_clear(extra, progress=i / last)
+                self._prefetch_if_clear(extra, progress=i / last, held=held)
 
         return poll
 
@@ -1005,7 +1007,8 @@ class CellController(Node):
         }
         if gt:  # simulation: name the true object the grasp went for in the pick log
             extra["target_object"] = object_at_grasp(grasp["position"], gt)
-        outcome, reason, motion = self._execute(plan, extra, counts)
+        carried = _held_object(plan.T_world_tcp["grasp"], instance, scene)
+        outcome, reason, motion = self._execute(plan, extra, counts, carried=carried)
         if outcome == "success":
             self._placed_in_run += 1  # the next object goes to the next drop spot
             self._failed_grasps = []
@@ -1060,9 +1063,12 @@ class CellController(Node):
             )
         return None
 
-    def _execute(self, plan, extra: dict, counts, push: bool = False) -> tuple[str, str, float]:
+    def _execute(
+        self, plan, extra: dict, counts, push: bool = False, carried: HeldObject | None = None
+    ) -> tuple[str, str, float]:
         """Run the steps; (outcome, reason, robot seconds of motion). A push (``push``) only
-        reports a failed step in ``reason``; its outcome is always "pushed"."""
+        reports a failed step in ``reason``; its outcome is always "pushed". ``carried``: the
+        object the gripper carries after closing, for the camera-view check of the transfer."""
         motion = 0.0
         held = True
         for step in plan.steps:
@@ -1075,7 +1081,7 @@ class CellController(Node):
                         traj = plan_move(q_now, traj.positions[-1], self._slow_config)
                     watch = None
                     if step.name == "transfer" and not push:
-                        watch = self._prefetch_once_clear(traj, extra)
+                        watch = self._prefetch_once_clear(traj, extra, carried)
                     ok, why = self._send_trajectory(traj, on_poll=watch)
                     if not ok and "trajectory error -1" in why:
                         # the arm was not where the step starts (e.g. knocked by contact while
@@ -1091,7 +1097,7 @@ class CellController(Node):
                     self._gripper_safe(0.0)
                     return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
                 if step.name == "transfer" and not push and self._prefetch is None:
-                    self._prefetch_if_clear(extra, progress=1.0)
+                    self._prefetch_if_clear(extra, progress=1.0, held=carried)
                 if step.name == "lift":
                     _, knuckle = self._current(newer_than=time.monotonic())
                     held_now, gap = held_after_close(knuckle, self.p("min_held_gap"))
@@ -1166,6 +1172,19 @@ class CellController(Node):
         if self._worker is not None:
             self._worker.join(timeout=5.0)
         super().destroy_node()
+
+
+def _held_object(T_world_grasp: np.ndarray, instance: int, scene: list[dict]) -> HeldObject:
+    """The carried object for the view check: the sphere of the grasped instance's SQ (as the
+    plan's scene gives it) fixed to the TCP at ``T_world_grasp``; a large sphere about the TCP
+    when the scene has no SQ of it."""
+    for sq in scene:
+        if int(sq.get("instance_id", -1)) == int(instance) and "scales" in sq:
+            try:
+                return HeldObject.around(T_world_grasp, sq["translation"], sq["scales"])
+            except (KeyError, RgbsqError):
+                break
+    return HeldObject.unknown()
 
 
 def main(args=None) -> int:

@@ -307,6 +307,24 @@ def test_sigint_mid_run_ends_the_run_with_a_summary_and_no_traceback(node_graph,
     assert summary[0]["stop_reason"] == "stopped: shutdown requested", summary
 
 
+def test_the_carried_object_is_the_grasped_instances_sq_sphere():
+    from rgbsq.cell.arm_view import UNKNOWN_HELD_RADIUS_M
+    from rgbsq_grasping.cell_controller import _held_object
+
+    T_world_grasp = np.eye(4)
+    T_world_grasp[:3, :3] = np.diag([1.0, -1.0, -1.0])  # pointing down
+    T_world_grasp[:3, 3] = [0.4, -0.28, 0.10]
+    scene = [
+        {"instance_id": 3, "scales": [0.03, 0.03, 0.08], "translation": [0.4, -0.28, 0.04]},
+        {"instance_id": 5, "scales": [0.01, 0.01, 0.01], "translation": [0.2, -0.2, 0.02]},
+    ]
+    held = _held_object(T_world_grasp, 3, scene)
+    assert np.allclose(held.centre_tcp, [0.0, 0.0, 0.06])  # 6 cm below the TCP, along +z_tcp
+    assert held.radius == pytest.approx(np.linalg.norm([0.03, 0.03, 0.08]) + 0.02)
+    unknown = _held_object(T_world_grasp, 7, scene)
+    assert np.allclose(unknown.centre_tcp, 0.0) and unknown.radius == UNKNOWN_HELD_RADIUS_M
+
+
 def test_objects_in_neither_bin_are_named_with_their_position():
     from geometry_msgs.msg import Point, Pose
 

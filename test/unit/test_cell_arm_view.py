@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from rgbsq.cell import PickConfig, plan_pick
-from rgbsq.cell.arm_view import SourceBinView
+from rgbsq.cell.arm_view import HeldObject, SourceBinView
 from rgbsq.errors import InvalidInputError
-from rgbsq.robot import Q_HOME
+from rgbsq.robot import Q_HOME, fk_tcp
 from rgbsq.sim.config import CellConfig
 
 CELL = CellConfig()
@@ -68,6 +69,57 @@ def test_clear_frames_show_no_robot_pixel_in_the_source_bin(sim_cell):
     assert flagged > 10 and clear > 10, (flagged, clear)
     print(f"flagged {flagged}, of them showing robot pixels {shown}; clear {clear}")
     assert shown >= 0.9 * flagged, (shown, flagged)  # conservative, not blind
+
+
+def test_a_carried_bottle_counts_until_it_too_has_left_the_view(sim_cell):
+    """A bottle hangs from the gripper along its approach (held by its neck): along the
+    transfer, every frame called clear with the bottle's sphere renders neither robot nor
+    bottle pixels in the bin's region, and the bottle keeps the view blocked for longer than
+    the arm alone."""
+    from rgbsq.sim.builtin_objects import builtin_specs
+    from rgbsq.sim.cell import SEG_ROBOT
+
+    spec = next(s for s in builtin_specs() if s.name.endswith("/bottle"))
+    T_tcp_object = np.eye(4)
+    T_tcp_object[2, 3] = 0.07  # its SQ centre 7 cm beyond the TCP, along the approach
+    instance = sim_cell.add_object(spec, np.eye(4))
+    body = sim_cell._instances[instance].body
+    try:
+        view = SourceBinView.of(CELL)
+        region = _bin_region(SourceBinView.of(CELL, margin_px=0.0))
+        centre = CELL.source_bin.T_world_bin[:3, 3]
+        plan = plan_pick(_top_down(*(centre + np.array([0.1, 0.0, 0.06]))), 0.06, Q_HOME, CELL)
+        transfer = next(s for s in plan.steps if s.name == "transfer").trajectory.positions
+        T_world_base = np.asarray(CELL.T_world_base, dtype=float)
+        T_world_grasp = T_world_base @ fk_tcp(transfer[0])
+        sq = spec.gt_superquadric.transformed(T_world_grasp @ T_tcp_object)
+        held = HeldObject.around(T_world_grasp, sq.translation, sq.scales)
+        start_arm, start_held = view.clear_from(transfer), view.clear_from(transfer, held)
+        assert start_held is not None and start_arm < start_held < len(transfer) - 1
+        for q in transfer[start_held:]:
+            T_world_object = T_world_base @ fk_tcp(q) @ T_tcp_object
+            sim_cell.p.resetBasePositionAndOrientation(
+                body,
+                T_world_object[:3, 3],
+                Rotation.from_matrix(T_world_object[:3, :3]).as_quat(),
+                physicsClientId=sim_cell.client,
+            )
+            sim_cell.robot.reset_joints(q)
+            seg = sim_cell.render().segmentation
+            assert not ((seg == SEG_ROBOT) | (seg == instance))[region].any(), q
+        # and just before, the bottle alone was still in the region
+        q = transfer[start_arm]
+        T_world_object = T_world_base @ fk_tcp(q) @ T_tcp_object
+        sim_cell.p.resetBasePositionAndOrientation(
+            body,
+            T_world_object[:3, 3],
+            Rotation.from_matrix(T_world_object[:3, :3]).as_quat(),
+            physicsClientId=sim_cell.client,
+        )
+        sim_cell.robot.reset_joints(q)
+        assert (sim_cell.render().segmentation == instance)[region].any()
+    finally:
+        sim_cell.remove_object(instance)
 
 
 def test_a_path_that_ends_in_view_is_never_clear_and_bad_input_is_refused():

@@ -1,14 +1,17 @@
 """Whether the arm hides part of the source bin from the fixed camera, from joint angles alone.
 
-The planner's image must show the bin without the arm in it (an arm in the masks becomes an
-"object", and the objects under it are not seen). :class:`SourceBinView` projects the arm's
-surface points (:func:`rgbsq.robot.surface.arm_surface_points`, the URDF's own shapes) into the
+The planner's image must show the bin without the arm in it, nor the object it carries (either
+in the masks becomes an "object" that is fitted and planned for, and what lies under it is not
+seen). :class:`SourceBinView` projects the arm's surface points
+(:func:`rgbsq.robot.surface.arm_surface_points`, the URDF's own shapes) and those of the carried
+object (:class:`HeldObject`, a sphere fixed to the TCP that holds the grasped SQ) into the
 camera and tests them against the image region of the source bin: the convex hull of its inner
 floor and of its opening 2 cm above the rim (objects piled a little higher still count as in the
-bin), grown by ``margin_px``. Conservative by construction: the fingers are taken fully open, and
-the margin covers the gaps between sampled points. Geometry only, so a real cell can run it on
-its measured joint states; `test/unit/test_cell_arm_view.py` checks it against the simulator's
-rendered robot pixels.
+bin), grown by ``margin_px``. Conservative by construction: the fingers are taken fully open, the
+object is its SQ's bounding sphere plus a margin, and the pixel margin covers the gaps between
+sampled points. Geometry only, so a real cell can run it on its measured joint states;
+`test/unit/test_cell_arm_view.py` checks it against the simulator's rendered robot and object
+pixels.
 """
 
 from __future__ import annotations
@@ -20,12 +23,56 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.robot.kinematics import fk_tcp
 from rgbsq.robot.surface import arm_surface_points
 from rgbsq.sim.config import CellConfig
 
 #: height above the rim up to which an object still counts as in the bin [m] (as the cell's own
 #: in-bin test)
 ABOVE_RIM_M = 0.02
+
+#: radius of the sphere about the TCP taken for a carried object whose SQ is not known [m]
+UNKNOWN_HELD_RADIUS_M = 0.15
+
+
+@dataclass(frozen=True, eq=False)
+class HeldObject:
+    """A carried object as a sphere fixed to the TCP: ``centre_tcp`` (3,) in the TCP frame and
+    ``radius`` [m]. It holds the grasped SQ (any shape and turn: its bounding sphere)."""
+
+    centre_tcp: np.ndarray
+    radius: float
+
+    @staticmethod
+    def around(
+        T_world_tcp: np.ndarray,
+        centre_world: npt.ArrayLike,
+        scales: npt.ArrayLike,
+        margin_m: float = 0.02,
+    ) -> HeldObject:
+        """The sphere of an SQ with ``scales`` (3,) [m] centred at ``centre_world`` (3,) [m],
+        grasped with the TCP at ``T_world_tcp`` (4, 4): radius |scales| + ``margin_m``."""
+        centre = np.append(np.asarray(centre_world, dtype=float), 1.0)
+        scales = np.asarray(scales, dtype=float)
+        if centre.shape != (4,) or scales.shape != (3,) or not np.all(np.isfinite(scales)):
+            raise InvalidInputError("a held object needs a centre (3,) and scales (3,) [m]")
+        centre_tcp = (np.linalg.inv(np.asarray(T_world_tcp, dtype=float)) @ centre)[:3]
+        return HeldObject(centre_tcp, float(np.linalg.norm(scales)) + float(margin_m))
+
+    @staticmethod
+    def unknown() -> HeldObject:
+        """What the check takes when the grasped SQ is not known: a large sphere at the TCP."""
+        return HeldObject(np.zeros(3), UNKNOWN_HELD_RADIUS_M)
+
+    def points(self, spacing: float = 0.015) -> np.ndarray:
+        """Points (n, 3) on the sphere in the TCP frame, about ``spacing`` [m] apart."""
+        n = max(16, int(np.ceil(4 * np.pi * self.radius**2 / spacing**2)))
+        k = np.arange(n) + 0.5
+        z = 1.0 - 2.0 * k / n
+        phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+        r = np.sqrt(1.0 - z**2)
+        unit = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+        return self.centre_tcp + self.radius * unit
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,22 +149,27 @@ class SourceBinView:
         )
         return inside & in_image
 
-    def arm_hides_bin(self, q: npt.ArrayLike) -> np.ndarray | bool:
-        """Whether any part of the arm or gripper at joints ``q`` (..., 6) [rad] shows in the
-        bin's region: (...,) bool (a bool for one q)."""
+    def arm_hides_bin(self, q: npt.ArrayLike, held: HeldObject | None = None) -> np.ndarray | bool:
+        """Whether any part of the arm or gripper at joints ``q`` (..., 6) [rad], or of the
+        object it carries (``held``), shows in the bin's region: (...,) bool (a bool for one q)."""
         q = np.asarray(q, dtype=float)
         if q.shape[-1:] != (6,) or not np.all(np.isfinite(q)):
             raise InvalidInputError(f"q must be (..., 6) finite joint angles, got shape {q.shape}")
         P = arm_surface_points(q)
+        if held is not None:
+            T = fk_tcp(q)
+            H = held.points() @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3]
+            P = np.concatenate([P, H], axis=-2)
         Pw = P @ self.T_world_base[:3, :3].T + self.T_world_base[:3, 3]
         uv, front = self.pixels(Pw)
         hidden = np.any(front & self.covers(uv), axis=-1)
         return bool(hidden) if hidden.ndim == 0 else hidden
 
-    def clear_from(self, positions: npt.ArrayLike) -> int | None:
-        """First index of the joint path ``positions`` (n, 6) [rad] from which the arm stays out
-        of the bin's region to the end; None when its last sample is still in it."""
-        hides = np.asarray(self.arm_hides_bin(np.atleast_2d(positions)))
+    def clear_from(self, positions: npt.ArrayLike, held: HeldObject | None = None) -> int | None:
+        """First index of the joint path ``positions`` (n, 6) [rad] from which the arm (and
+        ``held``) stays out of the bin's region to the end; None when its last sample is still
+        in it."""
+        hides = np.asarray(self.arm_hides_bin(np.atleast_2d(positions), held))
         if hides[-1]:
             return None
         last_in = np.flatnonzero(hides)

@@ -1007,7 +1007,8 @@ class CellController(Node):
         }
         if gt:  # simulation: name the true object the grasp went for in the pick log
             extra["target_object"] = object_at_grasp(grasp["position"], gt)
-        carried = _held_object(plan.T_world_tcp["grasp"], instance, scene)
+        floor_z = float(self.cell.source_bin.T_world_bin[2, 3])
+        carried = _held_object(plan.T_world_tcp["grasp"], instance, scene, floor_z)
         outcome, reason, motion = self._execute(plan, extra, counts, carried=carried)
         if outcome == "success":
             self._placed_in_run += 1  # the next object goes to the next drop spot
@@ -1174,17 +1175,19 @@ class CellController(Node):
         super().destroy_node()
 
 
-def _held_object(T_world_grasp: np.ndarray, instance: int, scene: list[dict]) -> HeldObject:
-    """The carried object for the view check: the sphere of the grasped instance's SQ (as the
-    plan's scene gives it) fixed to the TCP at ``T_world_grasp``; a large sphere about the TCP
-    when the scene has no SQ of it."""
+def _held_object(
+    T_world_grasp: np.ndarray, instance: int, scene: list[dict], floor_z: float
+) -> HeldObject:
+    """The carried object for the view check (:meth:`HeldObject.around`): the grasped
+    instance's SQ as the plan's scene gives it (not known when the scene has none), lifted with
+    the TCP at ``T_world_grasp`` from the source bin floor at world z ``floor_z`` [m]."""
     for sq in scene:
         if int(sq.get("instance_id", -1)) == int(instance) and "scales" in sq:
             try:
-                return HeldObject.around(T_world_grasp, sq["translation"], sq["scales"])
+                return HeldObject.around(T_world_grasp, sq["translation"], sq["scales"], floor_z)
             except (KeyError, RgbsqError):
                 break
-    return HeldObject.unknown()
+    return HeldObject.around(T_world_grasp, None, None, floor_z)
 
 
 def main(args=None) -> int:

@@ -307,22 +307,24 @@ def test_sigint_mid_run_ends_the_run_with_a_summary_and_no_traceback(node_graph,
     assert summary[0]["stop_reason"] == "stopped: shutdown requested", summary
 
 
-def test_the_carried_object_is_the_grasped_instances_sq_sphere():
+def test_the_carried_object_bounds_the_grasped_sq_and_the_column_below_it():
     from rgbsq.cell.arm_view import UNKNOWN_HELD_RADIUS_M
     from rgbsq_grasping.cell_controller import _held_object
 
     T_world_grasp = np.eye(4)
     T_world_grasp[:3, :3] = np.diag([1.0, -1.0, -1.0])  # pointing down
-    T_world_grasp[:3, 3] = [0.4, -0.28, 0.10]
-    scene = [
-        {"instance_id": 3, "scales": [0.03, 0.03, 0.08], "translation": [0.4, -0.28, 0.04]},
-        {"instance_id": 5, "scales": [0.01, 0.01, 0.01], "translation": [0.2, -0.2, 0.02]},
+    T_world_grasp[:3, 3] = [0.4, -0.28, 0.16]
+    floor_z = 0.01
+    scene = [  # a cap seen from above: the fit shows only the top of an upright bottle
+        {"instance_id": 3, "scales": [0.012, 0.012, 0.006], "translation": [0.4, -0.28, 0.165]},
+        {"instance_id": 5, "scales": [0.03, 0.03, 0.03], "translation": [0.2, -0.2, 0.04]},
     ]
-    held = _held_object(T_world_grasp, 3, scene)
-    assert np.allclose(held.centre_tcp, [0.0, 0.0, 0.06])  # 6 cm below the TCP, along +z_tcp
-    assert held.radius == pytest.approx(np.linalg.norm([0.03, 0.03, 0.08]) + 0.02)
-    unknown = _held_object(T_world_grasp, 7, scene)
-    assert np.allclose(unknown.centre_tcp, 0.0) and unknown.radius == UNKNOWN_HELD_RADIUS_M
+    held = _held_object(T_world_grasp, 3, scene, floor_z)
+    depth = held.points_tcp[:, 2]  # along the approach: down
+    assert depth.max() == pytest.approx(0.16 - floor_z + 0.02, abs=1e-9)  # to the floor + margin
+    assert np.abs(held.points_tcp[:, :2]).max() >= 0.04  # wider than the cap below it
+    unknown = _held_object(T_world_grasp, 7, scene, floor_z)
+    assert np.linalg.norm(unknown.points_tcp, axis=1).max() >= UNKNOWN_HELD_RADIUS_M
 
 
 def test_objects_in_neither_bin_are_named_with_their_position():

@@ -71,51 +71,51 @@ def test_clear_frames_show_no_robot_pixel_in_the_source_bin(sim_cell):
     assert shown >= 0.9 * flagged, (shown, flagged)  # conservative, not blind
 
 
+def _pose_object(cell, body, T_world_object):
+    cell.p.resetBasePositionAndOrientation(
+        body,
+        T_world_object[:3, 3],
+        Rotation.from_matrix(T_world_object[:3, :3]).as_quat(),
+        physicsClientId=cell.client,
+    )
+
+
 def test_a_carried_bottle_counts_until_it_too_has_left_the_view(sim_cell):
-    """A bottle hangs from the gripper along its approach (held by its neck): along the
-    transfer, every frame called clear with the bottle's sphere renders neither robot nor
-    bottle pixels in the bin's region, and the bottle keeps the view blocked for longer than
-    the arm alone."""
+    """An upright bottle lifted by its cap hangs 16 cm below the gripper, and its fit shows only
+    the cap. Along the transfer, every frame the check calls clear with the carried object
+    renders neither robot nor bottle pixels in the bin's region; where the arm alone would have
+    cleared, the bottle still shows there."""
     from rgbsq.sim.builtin_objects import builtin_specs
     from rgbsq.sim.cell import SEG_ROBOT
 
     spec = next(s for s in builtin_specs() if s.name.endswith("/bottle"))
+    floor = CELL.source_bin.T_world_bin[:3, 3]
+    T_world_grasp = _top_down(*(floor + np.array([0.1, 0.0, 0.16])))
+    # the bottle's axis up (against the approach), its SQ centre 8 cm below the TCP
     T_tcp_object = np.eye(4)
-    T_tcp_object[2, 3] = 0.07  # its SQ centre 7 cm beyond the TCP, along the approach
+    T_tcp_object[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T_tcp_object[:3, 3] = np.array([0.0, 0.0, 0.08]) - T_tcp_object[:3, :3] @ (
+        spec.gt_superquadric.translation
+    )
+    cap = T_world_grasp[:3, 3] + np.array([0.0, 0.0, 0.005])
+    held = HeldObject.around(T_world_grasp, cap, [0.012, 0.012, 0.006], floor_z=floor[2])
+    plan = plan_pick(T_world_grasp, 0.06, Q_HOME, CELL)
+    transfer = next(s for s in plan.steps if s.name == "transfer").trajectory.positions
+    T_world_base = np.asarray(CELL.T_world_base, dtype=float)
+    view = SourceBinView.of(CELL)
+    region = _bin_region(SourceBinView.of(CELL, margin_px=0.0))
+    start_arm, start_held = view.clear_from(transfer), view.clear_from(transfer, held)
+    assert start_held is not None and start_arm < start_held < len(transfer) - 1
     instance = sim_cell.add_object(spec, np.eye(4))
     body = sim_cell._instances[instance].body
     try:
-        view = SourceBinView.of(CELL)
-        region = _bin_region(SourceBinView.of(CELL, margin_px=0.0))
-        centre = CELL.source_bin.T_world_bin[:3, 3]
-        plan = plan_pick(_top_down(*(centre + np.array([0.1, 0.0, 0.06]))), 0.06, Q_HOME, CELL)
-        transfer = next(s for s in plan.steps if s.name == "transfer").trajectory.positions
-        T_world_base = np.asarray(CELL.T_world_base, dtype=float)
-        T_world_grasp = T_world_base @ fk_tcp(transfer[0])
-        sq = spec.gt_superquadric.transformed(T_world_grasp @ T_tcp_object)
-        held = HeldObject.around(T_world_grasp, sq.translation, sq.scales)
-        start_arm, start_held = view.clear_from(transfer), view.clear_from(transfer, held)
-        assert start_held is not None and start_arm < start_held < len(transfer) - 1
         for q in transfer[start_held:]:
-            T_world_object = T_world_base @ fk_tcp(q) @ T_tcp_object
-            sim_cell.p.resetBasePositionAndOrientation(
-                body,
-                T_world_object[:3, 3],
-                Rotation.from_matrix(T_world_object[:3, :3]).as_quat(),
-                physicsClientId=sim_cell.client,
-            )
+            _pose_object(sim_cell, body, T_world_base @ fk_tcp(q) @ T_tcp_object)
             sim_cell.robot.reset_joints(q)
             seg = sim_cell.render().segmentation
             assert not ((seg == SEG_ROBOT) | (seg == instance))[region].any(), q
-        # and just before, the bottle alone was still in the region
         q = transfer[start_arm]
-        T_world_object = T_world_base @ fk_tcp(q) @ T_tcp_object
-        sim_cell.p.resetBasePositionAndOrientation(
-            body,
-            T_world_object[:3, 3],
-            Rotation.from_matrix(T_world_object[:3, :3]).as_quat(),
-            physicsClientId=sim_cell.client,
-        )
+        _pose_object(sim_cell, body, T_world_base @ fk_tcp(q) @ T_tcp_object)
         sim_cell.robot.reset_joints(q)
         assert (sim_cell.render().segmentation == instance)[region].any()
     finally:

@@ -4,12 +4,13 @@ The planner's image must show the bin without the arm in it, nor the object it c
 in the masks becomes an "object" that is fitted and planned for, and what lies under it is not
 seen). :class:`SourceBinView` projects the arm's surface points
 (:func:`rgbsq.robot.surface.arm_surface_points`, the URDF's own shapes) and those of the carried
-object (:class:`HeldObject`, a sphere fixed to the TCP that holds the grasped SQ) into the
+object (:class:`HeldObject`, points fixed to the TCP that bound the grasped object) into the
 camera and tests them against the image region of the source bin: the convex hull of its inner
 floor and of its opening 2 cm above the rim (objects piled a little higher still count as in the
 bin), grown by ``margin_px``. Conservative by construction: the fingers are taken fully open, the
-object is its SQ's bounding sphere plus a margin, and the pixel margin covers the gaps between
-sampled points. Geometry only, so a real cell can run it on its measured joint states;
+object fills its SQ's bounding sphere and the column below the grasp down to the bin floor, and
+the pixel margin covers the gaps between sampled points. Geometry only, so a real cell can run
+it on its measured joint states;
 `test/unit/test_cell_arm_view.py` checks it against the simulator's rendered robot and object
 pixels.
 """
@@ -34,45 +35,75 @@ ABOVE_RIM_M = 0.02
 #: radius of the sphere about the TCP taken for a carried object whose SQ is not known [m]
 UNKNOWN_HELD_RADIUS_M = 0.15
 
+#: least radius of the column a carried object may fill below the grasp [m] (a bottle fitted
+#: by its cap is wider further down)
+MIN_HANG_RADIUS_M = 0.04
+
+
+def _sphere(centre: np.ndarray, radius: float, spacing: float) -> np.ndarray:
+    """Points (n, 3) on a sphere, about ``spacing`` [m] apart (a Fibonacci lattice)."""
+    n = max(16, int(np.ceil(4 * np.pi * radius**2 / spacing**2)))
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z**2)
+    return centre + radius * np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def _column(top: np.ndarray, length: float, radius: float, spacing: float) -> np.ndarray:
+    """Points (n, 3) on a vertical cylinder's side and bottom, hanging ``length`` [m] below
+    ``top`` (3,) (world z down)."""
+    n_around = max(8, int(np.ceil(2 * np.pi * radius / spacing)))
+    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n_around)])
+    depths = np.linspace(0.0, length, max(2, int(np.ceil(length / spacing)) + 1))
+    side = [top + radius * ring - [0.0, 0.0, d] for d in depths]
+    bottom = [top + r * ring - [0.0, 0.0, length] for r in np.arange(0.0, radius, spacing)]
+    return np.concatenate(side + bottom)
+
 
 @dataclass(frozen=True, eq=False)
 class HeldObject:
-    """A carried object as a sphere fixed to the TCP: ``centre_tcp`` (3,) in the TCP frame and
-    ``radius`` [m]. It holds the grasped SQ (any shape and turn: its bounding sphere)."""
+    """A carried object as points fixed to the TCP, ``points_tcp`` (n, 3) in the TCP frame [m].
 
-    centre_tcp: np.ndarray
-    radius: float
+    :meth:`around` takes the union of two bounds, since a fit may show only the object's top (an
+    upright bottle is fitted by its cap): the grasped SQ's bounding sphere, and the column the
+    object may fill below the grasp down to the bin floor it was lifted from (as wide as the SQ's
+    largest semi-axis, at least :data:`MIN_HANG_RADIUS_M`), both plus a margin.
+    """
+
+    points_tcp: np.ndarray
 
     @staticmethod
     def around(
         T_world_tcp: np.ndarray,
-        centre_world: npt.ArrayLike,
-        scales: npt.ArrayLike,
+        centre_world: npt.ArrayLike | None,
+        scales: npt.ArrayLike | None,
+        floor_z: float,
         margin_m: float = 0.02,
+        spacing: float = 0.015,
     ) -> HeldObject:
-        """The sphere of an SQ with ``scales`` (3,) [m] centred at ``centre_world`` (3,) [m],
-        grasped with the TCP at ``T_world_tcp`` (4, 4): radius |scales| + ``margin_m``."""
-        centre = np.append(np.asarray(centre_world, dtype=float), 1.0)
-        scales = np.asarray(scales, dtype=float)
-        if centre.shape != (4,) or scales.shape != (3,) or not np.all(np.isfinite(scales)):
-            raise InvalidInputError("a held object needs a centre (3,) and scales (3,) [m]")
-        centre_tcp = (np.linalg.inv(np.asarray(T_world_tcp, dtype=float)) @ centre)[:3]
-        return HeldObject(centre_tcp, float(np.linalg.norm(scales)) + float(margin_m))
-
-    @staticmethod
-    def unknown() -> HeldObject:
-        """What the check takes when the grasped SQ is not known: a large sphere at the TCP."""
-        return HeldObject(np.zeros(3), UNKNOWN_HELD_RADIUS_M)
-
-    def points(self, spacing: float = 0.015) -> np.ndarray:
-        """Points (n, 3) on the sphere in the TCP frame, about ``spacing`` [m] apart."""
-        n = max(16, int(np.ceil(4 * np.pi * self.radius**2 / spacing**2)))
-        k = np.arange(n) + 0.5
-        z = 1.0 - 2.0 * k / n
-        phi = np.pi * (3.0 - np.sqrt(5.0)) * k
-        r = np.sqrt(1.0 - z**2)
-        unit = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
-        return self.centre_tcp + self.radius * unit
+        """The object grasped with the TCP at ``T_world_tcp`` (4, 4) whose SQ has ``scales``
+        (3,) [m] and centre ``centre_world`` (3,) [m] (both None: not known, then a sphere of
+        :data:`UNKNOWN_HELD_RADIUS_M` about the TCP), lifted from a floor at world z
+        ``floor_z`` [m]."""
+        T = np.asarray(T_world_tcp, dtype=float)
+        if scales is None or centre_world is None:
+            centre, radius, width = T[:3, 3], UNKNOWN_HELD_RADIUS_M, UNKNOWN_HELD_RADIUS_M
+        else:
+            centre = np.asarray(centre_world, dtype=float)
+            scales = np.asarray(scales, dtype=float)
+            if centre.shape != (3,) or scales.shape != (3,) or not np.all(np.isfinite(scales)):
+                raise InvalidInputError("a held object needs a centre (3,) and scales (3,) [m]")
+            radius, width = float(np.linalg.norm(scales)), float(np.max(scales))
+        parts = [_sphere(centre, radius + margin_m, spacing)]
+        hang = float(T[2, 3]) - float(floor_z)
+        if hang > 0.0:
+            column_radius = max(width, MIN_HANG_RADIUS_M) + margin_m
+            parts.append(_column(T[:3, 3], hang + margin_m, column_radius, spacing))
+        world = np.concatenate(parts)
+        T_tcp_world = np.linalg.inv(T)
+        return HeldObject(world @ T_tcp_world[:3, :3].T + T_tcp_world[:3, 3])
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +189,7 @@ class SourceBinView:
         P = arm_surface_points(q)
         if held is not None:
             T = fk_tcp(q)
-            H = held.points() @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3]
+            H = held.points_tcp @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3]
             P = np.concatenate([P, H], axis=-2)
         Pw = P @ self.T_world_base[:3, :3].T + self.T_world_base[:3, 3]
         uv, front = self.pixels(Pw)

@@ -1,5 +1,7 @@
 """Pick sequence geometry, one consistent IK branch, straight Cartesian segments."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -201,12 +203,19 @@ def test_each_pick_of_a_run_places_above_its_own_spot():
     cfg = PickConfig()
     spots = place_spots(CELL, cfg)
     T = _top_down(0.40, -0.28, 0.05, yaw=0.4)
+    centre = CELL.target_bin.T_world_bin[:3, 3]
+    up = np.array([0.0, 0.0, cfg.place_height])
+    at_spot = 0
     for slot in range(len(spots) + 2):
         plan = plan_pick(T, 0.04, Q_HOME, CELL, cfg, place_slot=slot)
         spot = spots[slot % len(spots)]
         place = plan.T_world_tcp["place"][:3, 3]
-        assert np.allclose(place, spot + np.array([0.0, 0.0, cfg.place_height])), (slot, place)
+        # above its spot, or above the centre where the transfer to the spot would swing
+        # (test_no_transfer_to_a_drop_spot_swings_a_joint_by_more_than_the_limit)
+        assert np.allclose(place, spot + up) or np.allclose(place, centre + up), (slot, place)
+        at_spot += np.allclose(place, spot + up)
         assert np.allclose(fk_tcp(plan.joints["place"]), plan.T_world_tcp["place"], atol=1e-6)
+    assert at_spot >= len(spots), at_spot
 
 
 def test_a_drop_spot_out_of_reach_falls_back_to_the_bin_centre():
@@ -230,6 +239,25 @@ def test_a_drop_spot_out_of_reach_falls_back_to_the_bin_centre():
             at_centre += 1
         assert np.allclose(fk_tcp(plan.joints["place"]), plan.T_world_tcp["place"], atol=1e-6)
     assert at_spot >= 3 and at_centre >= 3, (at_spot, at_centre)
+
+
+def test_no_transfer_to_a_drop_spot_swings_a_joint_by_more_than_the_limit():
+    """Towards the target bin's far corner the elbow-up solution nearest the lift turned the
+    elbow and wrist by ~2.7 rad for some grasps, a swing that threw cups out of the cell; such a
+    spot's object goes to the bin centre instead, other spots keep theirs."""
+    cfg = PickConfig()
+    spots = place_spots(CELL, cfg)
+    kept = 0
+    for x, y, yaw in itertools.product((0.28, 0.40, 0.52), (-0.36, -0.28, -0.20), (0.0, 0.8, 2.0)):
+        T = _top_down(x, y, 0.05, yaw=yaw)
+        for slot, spot in enumerate(spots):
+            plan = plan_pick(T, 0.04, Q_HOME, CELL, cfg, place_slot=slot)
+            transfer = next(s for s in plan.steps if s.name == "transfer").trajectory.positions
+            swing = np.abs(transfer[-1] - transfer[0]).max()
+            assert swing <= 2.0, (x, y, yaw, slot, swing)  # rad
+            kept += np.allclose(plan.T_world_tcp["place"][:2, 3], spot[:2])
+    print(f"kept at their spot: {kept} of {27 * len(spots)}")
+    assert kept >= 0.8 * 27 * len(spots), kept
 
 
 def test_plan_move_home():

@@ -34,6 +34,12 @@ from rgbsq.sim.config import CellConfig
 
 _FLIP_Z = np.diag([-1.0, -1.0, 1.0, 1.0])  # rotation by pi about the TCP z (approach) axis
 
+#: the largest joint change [rad] a transfer move may take before another drop option is chosen:
+#: towards the target bin's far corner, the elbow-up solution nearest the lift can turn the elbow
+#: and wrist by ~2.7 rad, a swing that threw light objects out of the cell (the centre's moves
+#: stay under 1.7 rad)
+TRANSFER_SWING_MAX_RAD = 2.0
+
 #: names of the arm poses of a sequence, in order
 POSE_NAMES = ("above", "pregrasp", "grasp", "lift", "transfer", "place")
 
@@ -192,7 +198,8 @@ def solve_branch(
 
     T_world_grasp: (4, 4) TCP at the grasp (z = approach); q_current: (6,) joints [rad];
     spot: (3,) drop spot on the target bin floor [m] (default, and fallback where the spot's
-    poses cannot be reached: the bin centre).
+    poses cannot be reached or the transfer to them would turn a joint by more than
+    TRANSFER_SWING_MAX_RAD: the bin centre).
     """
     T_base_world = invert_transform(np.asarray(cell.T_world_base, dtype=float))
     approach = T_world_grasp[:3, 2]
@@ -222,7 +229,7 @@ def solve_branch(
                 f"(> branch_tol_rad {cfg.branch_tol_rad}): different IK branch",
             )
         joints[name] = q_next
-    last_error = None
+    last_error, options = None, []
     spots = [None] if spot is None else [spot, None]
     for spot_i, keep in itertools.product(spots, (True, False)):
         transfer, place = place_poses(T_world_grasp, cell, cfg, keep_orientation=keep, spot=spot_i)
@@ -234,10 +241,21 @@ def solve_branch(
         if np.max(np.abs(q_p - q_t)) > cfg.branch_tol_rad:
             last_error = "place needs a different IK branch than the transfer pose"
             continue
-        poses.update(transfer=transfer, place=place)
-        joints.update(transfer=q_t, place=q_p)
-        return poses, joints
-    raise UnreachableGraspError("transfer", last_error or "transfer unreachable")
+        swing = float(np.max(np.abs(q_t - joints["lift"])))
+        options.append((swing, transfer, place, q_t, q_p))
+        if swing <= TRANSFER_SWING_MAX_RAD:
+            break  # the first option in order (spot, then centre; grasp orientation kept first)
+    if not options:
+        raise UnreachableGraspError("transfer", last_error or "transfer unreachable")
+    # the first option that swings little; else the one that swings least
+    _swing, transfer, place, q_t, q_p = (
+        options[-1]
+        if options[-1][0] <= TRANSFER_SWING_MAX_RAD
+        else min(options, key=lambda o: o[0])
+    )
+    poses.update(transfer=transfer, place=place)
+    joints.update(transfer=q_t, place=q_p)
+    return poses, joints
 
 
 def plan_pick(

@@ -831,17 +831,22 @@ class CellController(Node):
     def _start_prefetch(self) -> None:
         """Send the next round's plan_grasp request now (plan_while_placing; the carrying arm
         is out of the camera's view); a planner not up yet is simply not asked."""
-        if not self.p("plan_while_placing") or self._oracle is not None:
-            return
-        if self._prefetch is not None or not self._plan_client.service_is_ready():
+        if not self._prefetch_wanted() or not self._plan_client.service_is_ready():
             return
         request = PlanGrasp.Request(target_instance_id=0)
         self._prefetch = PendingPlan(self._plan_client.call_async(request), time.monotonic())
+
+    def _prefetch_wanted(self) -> bool:
+        """Whether a plan request may still be sent ahead in this round (plan_while_placing,
+        a planner service rather than the oracle, none sent yet)."""
+        return self.p("plan_while_placing") and self._oracle is None and self._prefetch is None
 
     def _prefetch_if_clear(self, extra: dict, progress: float, held: HeldObject | None) -> None:
         """Send the next plan request now if neither the measured arm nor the object it carries
         (``held``) hides the source bin; ``progress``: how far through the transfer move (0..1),
         recorded with the request."""
+        if not self._prefetch_wanted():
+            return
         with self._lock:
             js = self._joints
         if js is None or self._view.arm_hides_bin(js[1], held):
@@ -854,29 +859,34 @@ class CellController(Node):
         """A poll for the transfer move's wait (plan_while_placing): it sends the next plan
         request once the arm has passed the move's first sample from which the planned path,
         with the carried object (``held``), stays out of the source bin's view and the measured
-        joints are out of it too; None when the move ends in the view (then no request goes
-        out while placing)."""
-        if not self.p("plan_while_placing") or self._oracle is not None:
-            return None
-        start = self._view.clear_from(traj.positions, held)
-        if start is None:
-            self.get_logger().warn(
-                "the transfer pose leaves the arm in the camera's view of the source bin: the "
-                "next plan is asked for only after the place (check the cell layout)",
-                throttle_duration_sec=60.0,
-            )
+        joints are out of it too. That sample is found on the first poll, while the arm already
+        moves (about 0.1 s for a 70-sample move); a move that ends in the view sends nothing
+        (the next plan is then asked for after the place). None when no prefetch is wanted."""
+        if not self._prefetch_wanted():
             return None
         last = max(len(traj.positions) - 1, 1)
+        start: list[int | None] = []  # filled on the first poll
 
         def poll() -> None:
-            if self._prefetch is not None:
+            if not self._prefetch_wanted():
+                return
+            if not start:
+                start.append(self._view.clear_from(traj.positions, held))
+                if start[0] is None:
+                    self.get_logger().warn(
+                        "the transfer pose leaves the arm in the camera's view of the source "
+                        "bin: the next plan is asked for only after the place (check the cell "
+                        "layout)",
+                        throttle_duration_sec=60.0,
+                    )
+            if start[0] is None:
                 return
             with self._lock:
                 js = self._joints
             if js is None:
                 return
             i = int(np.argmin(np.abs(traj.positions - js[1]).max(axis=1)))
-            if i >= start:
+            if i >= start[0]:
                 self._prefetch_if_clear(extra, progress=i / last, held=held)
 
         return poll
@@ -1097,7 +1107,7 @@ class CellController(Node):
                 if not ok:
                     self._gripper_safe(0.0)
                     return ("pushed" if push else "failed"), f"{step.name}: {why}", motion
-                if step.name == "transfer" and not push and self._prefetch is None:
+                if step.name == "transfer" and not push:
                     self._prefetch_if_clear(extra, progress=1.0, held=carried)
                 if step.name == "lift":
                     _, knuckle = self._current(newer_than=time.monotonic())

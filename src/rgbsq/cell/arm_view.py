@@ -25,7 +25,7 @@ from scipy.spatial import ConvexHull
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.robot.kinematics import fk_tcp
-from rgbsq.robot.surface import arm_surface_points
+from rgbsq.robot.surface import arm_surface_points, cylinder_points
 from rgbsq.sim.config import CellConfig
 
 #: height above the rim up to which an object still counts as in the bin [m] (as the cell's own
@@ -48,18 +48,6 @@ def _sphere(centre: np.ndarray, radius: float, spacing: float) -> np.ndarray:
     phi = np.pi * (3.0 - np.sqrt(5.0)) * k
     r = np.sqrt(1.0 - z**2)
     return centre + radius * np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
-
-
-def _column(top: np.ndarray, length: float, radius: float, spacing: float) -> np.ndarray:
-    """Points (n, 3) on a vertical cylinder's side and bottom, hanging ``length`` [m] below
-    ``top`` (3,) (world z down)."""
-    n_around = max(8, int(np.ceil(2 * np.pi * radius / spacing)))
-    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
-    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n_around)])
-    depths = np.linspace(0.0, length, max(2, int(np.ceil(length / spacing)) + 1))
-    side = [top + radius * ring - [0.0, 0.0, d] for d in depths]
-    bottom = [top + r * ring - [0.0, 0.0, length] for r in np.arange(0.0, radius, spacing)]
-    return np.concatenate(side + bottom)
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +88,9 @@ class HeldObject:
         hang = float(T[2, 3]) - float(floor_z)
         if hang > 0.0:
             column_radius = max(width, MIN_HANG_RADIUS_M) + margin_m
-            parts.append(_column(T[:3, 3], hang + margin_m, column_radius, spacing))
+            length = hang + margin_m
+            column_centre = T[:3, 3] - np.array([0.0, 0.0, length / 2])  # hangs from the TCP
+            parts.append(cylinder_points(column_radius, length, column_centre, "z", spacing))
         world = np.concatenate(parts)
         T_tcp_world = np.linalg.inv(T)
         return HeldObject(world @ T_tcp_world[:3, :3].T + T_tcp_world[:3, 3])

@@ -8,6 +8,8 @@ taken fully open (the widest the gripper can be), so the points cover the grippe
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
@@ -19,8 +21,9 @@ from rgbsq.robot.ur5e import LINK_NAMES
 _AXES = {"x": (1, 2, 0), "y": (2, 0, 1), "z": (0, 1, 2)}  # (u, v, along) index per axis
 
 
-def _cylinder(radius: float, length: float, centre, axis: str, spacing: float) -> np.ndarray:
-    """Points (n, 3) on a closed cylinder's side and caps, in its link frame [m]."""
+def cylinder_points(radius: float, length: float, centre, axis: str, spacing: float) -> np.ndarray:
+    """Points (n, 3) on a closed cylinder's side and caps [m], about ``spacing`` apart; its axis
+    along ``axis`` ("x", "y" or "z") through ``centre`` (3,)."""
     n_around = max(8, int(np.ceil(2 * np.pi * radius / spacing)))
     n_along = max(2, int(np.ceil(length / spacing)) + 1)
     a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
@@ -51,7 +54,7 @@ def _gripper_points(spacing: float) -> np.ndarray:
     """Points (n, 3) of the 2F-85 in the tool0 frame, fingers fully open [m]."""
     z_body = urdf.COUPLING_HEIGHT + urdf.BODY_HEIGHT / 2
     parts = [
-        _cylinder(
+        cylinder_points(
             urdf.COUPLING_RADIUS,
             urdf.COUPLING_HEIGHT,
             (0, 0, urdf.COUPLING_HEIGHT / 2),
@@ -71,13 +74,24 @@ def _gripper_points(spacing: float) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def _link_points(spacing: float) -> list[np.ndarray]:
+@functools.lru_cache(maxsize=4)
+def _gripper_points_cached(spacing: float) -> np.ndarray:
+    points = _gripper_points(spacing)
+    points.flags.writeable = False
+    return points
+
+
+@functools.lru_cache(maxsize=4)
+def _link_points(spacing: float) -> tuple[np.ndarray, ...]:
     """Points of base_link, then of each LINK_NAMES link, in their link frames [m]."""
     names = ("base_link", *LINK_NAMES)
-    return [
-        np.concatenate([_cylinder(*shape, spacing) for shape in urdf.ARM_CYLINDERS[name]])
+    links = tuple(
+        np.concatenate([cylinder_points(*shape, spacing) for shape in urdf.ARM_CYLINDERS[name]])
         for name in names
-    ]
+    )
+    for points in links:  # cached: shared by every call
+        points.flags.writeable = False
+    return links
 
 
 def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
@@ -100,6 +114,6 @@ def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
         T = frames[..., k, :, :]
         out.append(pts @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
     T = F[..., 6, :, :]
-    g = _gripper_points(spacing)
+    g = _gripper_points_cached(spacing)
     out.append(g @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
     return np.concatenate(out, axis=-2)

@@ -214,12 +214,16 @@ class PyBulletBridge(Node):
         return Header(stamp=self.get_clock().now().to_msg(), frame_id=frame)
 
     def _publish_camera(self) -> None:
+        # Stamped before the capture, which snapshots the scene first: the render then takes
+        # 40 ms alone and up to 0.45 s beside physics and fitting, while the arm moves on. A
+        # stamp taken after it passed an image of the arm over the bin off as taken after a
+        # plan request sent once the arm had left the view.
+        header = self._header(self.camera_frame)
         try:
             frame = self.session.capture()
         except Exception as error:  # never let a render failure kill the bridge
             self.get_logger().error(f"camera render failed: {error}", throttle_duration_sec=5.0)
             return
-        header = self._header(self.camera_frame)
         height, width = frame.depth.shape
         info = _camera_info(header, frame.K, width, height)
         self._rgb_pub.publish(numpy_to_image(frame.rgb, "rgb8", header))

@@ -4,7 +4,9 @@ that are rejected while the bridge keeps running."""
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -141,3 +143,39 @@ def test_bridge_sensors_actions_services_and_rejections(bridge):
     )
     assert not bad_reset.success and bad_reset.message
     assert wait_until(lambda: node.alive, 1.0)
+
+
+def test_camera_images_are_stamped_when_the_scene_is_captured_not_when_published(ros_context):
+    """The planner asks for an image stamped after its request, so a stamp must not be later
+    than the scene the image shows: a render that takes a while (here 0.3 s) must not make an
+    old scene look new."""
+    from rclpy.parameter import Parameter
+    from rclpy.time import Time
+
+    from rgbsq_sim_bridge.pybullet_bridge import PyBulletBridge
+
+    node = PyBulletBridge(
+        context=ros_context,
+        parameter_overrides=[Parameter("initial_object_count", value=0)],
+    )
+    try:
+        captured_at, published = [], []
+        capture = node.session.capture
+
+        def slow_capture():
+            captured_at.append(node.get_clock().now())
+            frame = capture()
+            time.sleep(0.3)
+            return frame
+
+        node.session.capture = slow_capture
+        node._rgb_pub = node._depth_pub = node._rgb_info_pub = SimpleNamespace(
+            publish=published.append
+        )
+        node._depth_info_pub = node._seg_pub = node._rgb_pub
+        node._publish_camera()
+        assert len(captured_at) == 1 and len(published) == 5
+        for msg in published:
+            assert Time.from_msg(msg.header.stamp) <= captured_at[0], msg.header
+    finally:
+        node.destroy_node()

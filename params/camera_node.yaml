@@ -18,6 +18,9 @@ camera_node:
     on_exhausted: keep_running
     # frames published per second (wall clock; sim: at most this, never a frame twice) [0.1, 120]
     rate_hz: 5.0
+    # device: time from exposure to the frame leaving the capture driver, taken off its stamp
+    # (planning asks for an image taken after its request); measure yours [0, 1] s
+    device_latency_s: 0.05
     # calibration of the raw images [px]; defaults = the simulated camera (640x480, f = 600 px)
     width: 640
     height: 480

@@ -14,9 +14,11 @@ Sources (parameter ``source``):
           republished once (at most ``rate_hz``) with the sim's stamp and intrinsics, and the
           frame id set to ``frame_id``. The calibration parameters are not used.
 
-Every frame is stamped with its acquisition time (device, video, folder: when it was read; sim:
-the render's stamp) and carries ``frame_id``. A frame whose size differs from the calibration is
-dropped with an error (``size_mismatch:=error``) or resized to it (``size_mismatch:=resize``).
+Every frame is stamped with its acquisition time and carries ``frame_id``. Device: the time the
+frame left the driver less ``device_latency_s`` (the device is read continuously, so no old
+frame from the driver's queue is published); video, folder: when it was read; sim: the
+render's stamp. A frame whose size differs from the calibration is dropped with an error
+(``size_mismatch:=error``) or resized to it (``size_mismatch:=resize``).
 A missing device, file or folder is reported at start and the node exits with code 1. When a
 ``loop:=false`` source ends the node logs it and keeps running (``on_exhausted:=keep_running``)
 or exits with code 0 (``on_exhausted:=exit``).
@@ -31,6 +33,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -137,6 +140,16 @@ class CameraNode(Node):
             _choice("when a once-source ends: keep_running | exit (code 0)", EXHAUSTED_ACTIONS),
         )
         self.declare_parameter("rate_hz", 5.0, _float("frames published per second", 0.1, 120.0))
+        self.declare_parameter(
+            "device_latency_s",
+            0.05,
+            _float(
+                "device: time from exposure to the frame leaving the capture driver, taken off "
+                "its stamp [s] (measure yours, e.g. by filming a running clock)",
+                0.0,
+                1.0,
+            ),
+        )
         self.declare_parameter("width", 640, _int("calibrated image width [px]", 1, 16384))
         self.declare_parameter("height", 480, _int("calibrated image height [px]", 1, 16384))
         self.declare_parameter("fx", 600.0, _float("focal length x [px]", 1e-3, 1e6))
@@ -169,6 +182,7 @@ class CameraNode(Node):
         )
         self.done = Future()  # set when the node should exit (on_exhausted:=exit)
         self.stream: CameraStream | None = None
+        self._device = False
         self._timer = None
 
     def p(self, name: str):
@@ -203,7 +217,8 @@ class CameraNode(Node):
         if not location:
             raise ConfigError(f"source:={source} needs location:=<device, file or folder>")
         cam = self.calibration.intrinsics
-        if source == "device":
+        self._device = source == "device"
+        if self._device:
             device = int(location) if location.isdigit() else location
             frames = OpenCVDeviceSource(device, cam.width, cam.height)
         else:
@@ -228,7 +243,12 @@ class CameraNode(Node):
         except RgbsqError as error:  # e.g. an undecodable file in the folder
             self.get_logger().error(f"frame skipped: {error}", throttle_duration_sec=5.0)
             return
-        stamp = self.get_clock().now().to_msg()  # acquisition: the frame was just read
+        # acquisition: a device frame left the driver frame_age_s() ago, plus the device's
+        # latency before that; video and folder frames are made as they are read
+        age = self.stream.frame_age_s()
+        if self._device:
+            age += self.p("device_latency_s")
+        stamp = (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
         if rgb is None:
             if self.stream.exhausted:
                 self._exhausted()

@@ -1,10 +1,13 @@
 """Frame sources of the camera node: folder, video file, device; errors at construction."""
 
+import time
+
 import cv2
 import numpy as np
 import pytest
 
 from rgbsq.errors import ConfigError, MissingResourceError
+from rgbsq.perception.camera_stream import CameraStream
 from rgbsq.perception.sources import (
     ImageFolderSource,
     OpenCVDeviceSource,
@@ -64,3 +67,69 @@ def test_missing_sources_fail_at_construction(tmp_path):
         OpenCVDeviceSource(str(tmp_path / "video99"))
     with pytest.raises(ConfigError, match="allowed: device"):
         open_frame_source("webcam", "0")
+
+
+class _QueuedCamera:
+    """A fake capture device: a camera delivering a frame every ``period_s`` into a driver
+    queue of ``buffers`` frames (new frames dropped while it is full, as V4L2 does); ``read``
+    dequeues the oldest, or waits for the next. Each frame's pixels hold its index."""
+
+    def __init__(self, period_s: float = 0.05, buffers: int = 4):
+        self.period_s, self.buffers = period_s, buffers
+        self.t0 = time.monotonic()
+        self.queue: list[int] = []
+        self.delivered = 0  # frames the camera has made so far (queued or dropped)
+
+    def newest_made(self) -> int:
+        return int((time.monotonic() - self.t0) / self.period_s)
+
+    def _deliver(self) -> None:
+        for k in range(self.delivered, self.newest_made() + 1):
+            if len(self.queue) < self.buffers:
+                self.queue.append(k)
+        self.delivered = max(self.delivered, self.newest_made() + 1)
+
+    def read(self):
+        self._deliver()
+        while not self.queue:
+            time.sleep(0.002)
+            self._deliver()
+        k = self.queue.pop(0)
+        return True, np.full((4, 6, 3), k % 256, np.uint8)
+
+    def isOpened(self):
+        return True
+
+    def set(self, *_):
+        return True
+
+    def release(self):
+        pass
+
+
+def test_device_source_hands_out_the_newest_frame_not_the_oldest_queued():
+    """Read at 5 Hz from a 20 fps camera with a 4-frame driver queue: reading the device on
+    demand gives frames 3-4 behind (0.15-0.2 s old, stamped as new); the draining reader
+    gives the newest frame and the time it came out."""
+    fake = _QueuedCamera(period_s=0.05, buffers=4)
+    source = OpenCVDeviceSource(capture=fake)
+    stream = CameraStream(source, 6, 4, "error", finite=False)
+    try:
+        lags = []
+        for _ in range(5):
+            time.sleep(0.2)
+            frame = stream.read()
+            newest = fake.newest_made()
+            lags.append(newest - int(frame[0, 0, 0]))
+            assert 0.0 <= stream.frame_age_s() < 0.2
+        assert max(lags) <= 1, lags  # one period of slack for a busy machine
+    finally:
+        source.close()
+    # the same camera read on demand, as before the reader thread
+    direct = _QueuedCamera(period_s=0.05, buffers=4)
+    direct_lags = []
+    for _ in range(5):
+        time.sleep(0.2)
+        _, frame = direct.read()
+        direct_lags.append(direct.newest_made() - int(frame[0, 0, 0]))
+    assert min(direct_lags[1:]) >= 2, direct_lags

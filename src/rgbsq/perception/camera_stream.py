@@ -148,5 +148,13 @@ class CameraStream:
         self.frames_read += 1
         return fit_to_size(frame, self.width, self.height, self.size_policy)
 
+    def frame_age_s(self) -> float:
+        """How long ago the frame last read came out of the source [s]: 0 for sources that
+        make frames on read (video, folder), the time since a live device delivered it."""
+        frame_time = getattr(self.source, "frame_time", None)
+        if frame_time is None:
+            return 0.0
+        return max(0.0, self.source.clock() - frame_time)
+
     def close(self) -> None:
         self.source.close()

@@ -8,6 +8,9 @@ construction, not at the first read.
 from __future__ import annotations
 
 import os
+import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -40,11 +43,31 @@ def _bgr_to_rgb(frame: np.ndarray) -> np.ndarray:
 
 
 class OpenCVDeviceSource:
-    """A live camera through ``cv2.VideoCapture`` (device index or a device path)."""
+    """A live camera through ``cv2.VideoCapture`` (device index or a device path).
 
-    def __init__(self, device: int | str = 0, width: int = 0, height: int = 0) -> None:
+    Capture drivers queue the frames the camera delivers (V4L2: a few buffers), so a caller
+    that reads slower than the camera's frame rate (the node publishes at ``rate_hz``, the
+    camera runs at 30 fps) would get the oldest queued frame, several frames behind, and stamp
+    it as new. A reader thread therefore reads the device continuously and keeps only the
+    newest frame with the time it came out of the driver (:attr:`frame_time`).
+
+    Args:
+        device: index or path.
+        width, height: requested capture size [px] (0: the device's default).
+        capture: an opened ``cv2.VideoCapture``-like object to use instead (tests).
+        clock: the time source of :attr:`frame_time` [s].
+    """
+
+    def __init__(
+        self,
+        device: int | str = 0,
+        width: int = 0,
+        height: int = 0,
+        capture=None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.device = device
-        self.cap = cv2.VideoCapture(device)
+        self.cap = capture if capture is not None else cv2.VideoCapture(device)
         if not self.cap.isOpened():
             self.cap.release()
             raise MissingResourceError(
@@ -55,12 +78,38 @@ class OpenCVDeviceSource:
             self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
         if height:
             self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+        self.clock = clock
+        #: ``clock`` time at which the frame last returned by :meth:`read` left the driver
+        self.frame_time: float | None = None
+        self._newest: tuple[np.ndarray, float] | None = None
+        self._changed = threading.Condition()
+        self._stop = threading.Event()
+        self._reader = threading.Thread(target=self._drain, name="camera-reader", daemon=True)
+        self._reader.start()
 
-    def read(self) -> np.ndarray | None:
-        ok, frame = self.cap.read()
-        return _bgr_to_rgb(frame) if ok else None
+    def _drain(self) -> None:
+        while not self._stop.is_set():
+            ok, frame = self.cap.read()
+            if not ok:
+                self._stop.wait(0.01)  # no frame (unplugged, not streaming yet): do not spin
+                continue
+            with self._changed:
+                self._newest = (frame, self.clock())
+                self._changed.notify_all()
+
+    def read(self, timeout_s: float = 1.0) -> np.ndarray | None:
+        """The newest frame not returned yet (waits up to ``timeout_s`` for one), or None."""
+        with self._changed:
+            if self._newest is None:
+                self._changed.wait_for(lambda: self._newest is not None, timeout_s)
+            if self._newest is None:
+                return None
+            (frame, self.frame_time), self._newest = self._newest, None
+        return _bgr_to_rgb(frame)
 
     def close(self) -> None:
+        self._stop.set()
+        self._reader.join(timeout=2.0)
         self.cap.release()
 
 

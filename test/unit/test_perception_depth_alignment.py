@@ -159,3 +159,41 @@ def test_a_grid_the_fixtures_cannot_support_falls_back_to_scale_and_shift(frames
     obj = frame.segmentation > 0
     before = np.median(np.abs(frame.depth - ideal)[obj])
     assert np.median(np.abs(res.depth - ideal)[obj]) < before
+
+
+def _covered(frame, keep):
+    """The frame's estimate with everything outside ``keep`` (H, W) bool covered by something
+    15 cm in front of the camera (an arm passing under it)."""
+    depth = frame.depth.copy()
+    depth[~keep] = 0.15
+    return depth
+
+
+def _pixels(frame):
+    K = frame.intrinsics
+    return np.mgrid[0 : K.height, 0 : K.width]
+
+
+def test_something_near_the_camera_over_most_fixtures_does_not_move_the_scale(frames):
+    """Over half of the fixture pixels covered: the start (median depth ratio) comes from the
+    pixels whose ratio is a plausible correction, so the fit still finds the fixtures."""
+    frame, ideal = frames[0]
+    _, uu = _pixels(frame)
+    for keep in (uu >= 256, uu <= 320):  # the left 40 %, the right half covered
+        res = _align(frame, _covered(frame, keep))
+        seen = (frame.segmentation > 0) & keep
+        assert res.model == "field"
+        assert np.median(np.abs(res.depth - ideal)[seen]) < 0.002
+        assert np.median(np.abs(frame.depth - ideal)[seen]) > 0.004  # the mono error
+
+
+def test_a_field_that_runs_off_under_a_cover_falls_back_to_scale_and_shift(frames):
+    """Only a corner of the image sees fixtures: the field's other control points have nothing
+    to hold them, so the fit keeps the image's scale and shift."""
+    frame, ideal = frames[1]
+    vv, uu = _pixels(frame)
+    keep = (uu > 390) & (vv < 200)
+    res = _align(frame, _covered(frame, keep))
+    assert res.model == "global" and np.ptp(res.field) < 1e-5
+    before = np.median(np.abs(frame.depth - ideal)[keep])
+    assert np.median(np.abs(res.depth - ideal)[keep]) < before / 5

@@ -17,13 +17,16 @@ grid size is chosen in :class:`AlignmentConfig`).
 Objects lie on the floor or lean on the walls, so where they cover a fixture the estimate is
 nearer than the fixture: the fit is a trimmed least squares (fit, drop pixels whose residual is
 over a threshold, refit) whose threshold shrinks from 4 cm to a few robust standard deviations
-of the residual, started from the median depth ratio (robust while fewer than half the fixture
-pixels are covered; the table around the bin alone is most of them). Only grid pixels whose
-ray hits the same fixture ``edge_margin_px`` around them are used (blur smears depth edges).
+of the residual. It starts from the median depth ratio of the pixels whose ratio is a plausible
+correction (within ``max_correction``): an arm passing under the camera is nearer than the
+fixtures by far more, so it may cover more than half of them without moving the start. Only
+grid pixels whose ray hits the same fixture ``edge_margin_px`` around them are used (blur
+smears depth edges). Where a cover leaves control points of the field with too few pixels and
+the field runs off there, the fit keeps the per-image scale and shift (model ``global``).
 
 Refusal: :class:`DepthAlignmentError` (a :class:`PerceptionInputError`) when too few fixture
-pixels are usable or the fit is degenerate or implausible; the pipeline turns it into a
-warning and keeps the unaligned depth.
+pixels are usable or the fit is degenerate or implausible even as scale and shift; the
+pipeline turns it into a warning and keeps the unaligned depth.
 """
 
 from __future__ import annotations
@@ -114,7 +117,8 @@ class DepthAlignment:
             after the alignment [m].
         median_scale: median of P over the image.
         model: "field" (the B-spline grid) or "global" (scale + shift only: the fallback when
-            the fixture pixels leave the grid's normal equations ill-conditioned).
+            the fixture pixels leave the grid's normal equations ill-conditioned, or the
+            field departs from 1 by more than ``max_correction`` somewhere).
     """
 
     depth: np.ndarray
@@ -310,14 +314,74 @@ def align_depth_to_bin(
         )
     e, z, B = est[ok], z_fix[ok], B_all[ok]
     nx, ny = cfg.grid
-    penalty = _second_difference_penalty(nx, ny)
+    fit = _trimmed_fit(e, z, B, cfg, allow_field=True)
+    field = _field_image(fit.coef, K, cfg.grid)
+    dev = float(np.max(np.abs(field - 1.0)))
+    if dev > cfg.max_correction and fit.model == "field":
+        # Part of the image holds too few fixture pixels for its control points (something
+        # large in front of the table, an arm over the bin): the field runs off there. The
+        # per-image scale and shift, fitted on all fixtures, still holds.
+        fit = _trimmed_fit(e, z, B, cfg, allow_field=False)
+        field = _field_image(fit.coef, K, cfg.grid)
+        dev = float(np.max(np.abs(field - 1.0)))
+    if dev > cfg.max_correction:
+        raise DepthAlignmentError(
+            f"the fitted correction departs from 1 by {dev:.2f} somewhere in the image (allowed "
+            f"{cfg.max_correction}): the fixtures do not constrain the whole image"
+        )
+    inl, shift = fit.inliers, fit.shift
+    rms_before = float(np.sqrt(np.mean((z[inl] - e[inl]) ** 2)))
+    rms_after = float(np.sqrt(np.mean((z[inl] - fit.prediction[inl]) ** 2)))
+    aligned = (depth * field + np.float32(shift)).astype(np.float32)
+    return DepthAlignment(
+        depth=aligned,
+        field=field,
+        coefficients=fit.coef.reshape(nx, ny),
+        shift=float(shift),
+        n_inliers=int(inl.sum()),
+        n_candidates=n_cand,
+        rms_before=rms_before,
+        rms_after=rms_after,
+        median_scale=float(np.median(field)),
+        model=fit.model,
+    )
 
-    # start: the median depth ratio (a robust scale); then trimmed fits, shrinking threshold
-    pred = float(np.median(z / e)) * e
-    inl = np.ones(e.shape, bool)
-    used = "start"
+
+@dataclass(frozen=True, eq=False)
+class _TrimmedFit:
+    """coef (nx·ny,) control values, shift [m], inliers (N,) bool, prediction (N,) [m] of the
+    fixture pixels, model "field" or "global"."""
+
+    coef: np.ndarray
+    shift: float
+    inliers: np.ndarray
+    prediction: np.ndarray
+    model: str
+
+
+def _trimmed_fit(e, z, B, cfg: AlignmentConfig, allow_field: bool) -> _TrimmedFit:
+    """Trimmed least squares of z ≈ e·(B c) + shift over the fixture pixels (N,): started from
+    the median depth ratio, then fits with a shrinking residual threshold; scale and shift
+    only (a constant field) when ``allow_field`` is off or the grid is not supported."""
+    nx, ny = cfg.grid
+    penalty = _second_difference_penalty(nx, ny)
+    # start: the median depth ratio over the pixels whose ratio is a plausible correction
+    # (objects, and an arm or a person, are nearer than the fixtures, often by far: they may
+    # cover more than half of the fixtures without moving the start)
+    ratio = z / e
+    plausible = np.abs(ratio - 1.0) <= cfg.max_correction
+    if int(plausible.sum()) < cfg.min_pixels:
+        raise DepthAlignmentError(
+            f"only {int(plausible.sum())} of {e.size} fixture pixels are within "
+            f"{cfg.max_correction:.0%} of the fixtures' depth; need {cfg.min_pixels} (the "
+            "estimate does not match the bin, or something covers the fixtures)"
+        )
+    pred = float(np.median(ratio[plausible])) * e
+    inl = plausible
+    used = "field" if allow_field else "global"
     schedule = [("global", 0.04), ("global", 0.02), ("field", 0.01), ("field", None)]
     schedule += [("field", None)]
+    n_cand = e.size
     for model, thr in schedule:
         r = z - pred
         if thr is None:
@@ -337,34 +401,17 @@ def align_depth_to_bin(
                 coef, shift = _fit_field(
                     e[inl], B[inl], z[inl], penalty, cfg.smoothing, cfg.max_condition
                 )
-                used = "field"
             except DepthAlignmentError:
                 used = "global"  # the grid is not supported here: keep scale + shift
         pred = e * (B @ coef) + shift
+    return _TrimmedFit(coef, float(shift), inl, pred, used)
 
-    rms_before = float(np.sqrt(np.mean((z[inl] - e[inl]) ** 2)))
-    rms_after = float(np.sqrt(np.mean((z[inl] - pred[inl]) ** 2)))
+
+def _field_image(coef: np.ndarray, K: CameraIntrinsics, grid: tuple[int, int]) -> np.ndarray:
+    """(H, W) float32 field P of control values ``coef`` (nx·ny,)."""
+    nx, ny = grid
     Bx, By = _image_bases(K.width, K.height, nx, ny)
-    field = By @ coef.reshape(nx, ny).T.astype(np.float32) @ Bx.T  # (H, W)
-    dev = float(np.max(np.abs(field - 1.0)))
-    if dev > cfg.max_correction:
-        raise DepthAlignmentError(
-            f"the fitted correction departs from 1 by {dev:.2f} somewhere in the image (allowed "
-            f"{cfg.max_correction}): the fixtures do not constrain the whole image"
-        )
-    aligned = (depth * field + np.float32(shift)).astype(np.float32)
-    return DepthAlignment(
-        depth=aligned,
-        field=field,
-        coefficients=coef.reshape(nx, ny),
-        shift=float(shift),
-        n_inliers=int(inl.sum()),
-        n_candidates=n_cand,
-        rms_before=rms_before,
-        rms_after=rms_after,
-        median_scale=float(np.median(field)),
-        model="field" if used == "field" else "global",
-    )
+    return By @ coef.reshape(nx, ny).T.astype(np.float32) @ Bx.T
 
 
 def _fit_global(e: np.ndarray, z: np.ndarray, max_condition: float) -> tuple[float, float]:

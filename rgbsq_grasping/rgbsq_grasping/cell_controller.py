@@ -56,6 +56,7 @@ from rgbsq.cell import (
     append_record,
     bucket_timings,
     held_after_close,
+    place_spots,
     placed,
     plan_move,
     plan_pick,
@@ -65,6 +66,7 @@ from rgbsq.cell import (
 )
 from rgbsq.cell.arm_view import HeldObject, SourceBinView
 from rgbsq.cell.attribution import object_at_grasp
+from rgbsq.cell.drop_spots import DropSpotLedger, dropped_height
 from rgbsq.cell.retry import FailedGrasp, untried_first
 from rgbsq.errors import ConfigError, RgbsqError
 from rgbsq.robot import gripper as grp
@@ -607,7 +609,7 @@ class CellController(Node):
         self._streak_pushes: list = []  # pushes since a grasp was last found (no repeats first)
         self._failed_grasps: list = []  # failed grasps since the last success (tried last)
         self._empty_answers = 0
-        self._placed_in_run = 0
+        self._drop_spots = DropSpotLedger(place_spots(self.cell, self.pick_config))
         while True:
             reason = state.stop_reason()
             if reason:
@@ -984,7 +986,7 @@ class CellController(Node):
                     q,
                     self.cell,
                     self.pick_config,
-                    place_slot=self._placed_in_run,
+                    place_slot=self._drop_spots.next_slot(),
                 )
                 chosen = (T, width, instance, source)
                 break
@@ -1021,7 +1023,9 @@ class CellController(Node):
         carried = _held_object(plan.T_world_tcp["grasp"], instance, scene, floor_z)
         outcome, reason, motion = self._execute(plan, extra, counts, carried=carried)
         if outcome == "success":
-            self._placed_in_run += 1  # the next object goes to the next drop spot
+            height = _dropped_height(instance, scene, floor_z)
+            extra["drop_spot"] = self._drop_spots.record(plan.T_world_tcp["place"][:2, 3], height)
+            extra["dropped_height_m"] = round(height, 4)
             self._failed_grasps = []
         elif outcome == "failed":
             self._failed_grasps.append(FailedGrasp.from_tcp(T))
@@ -1183,6 +1187,18 @@ class CellController(Node):
         if self._worker is not None:
             self._worker.join(timeout=5.0)
         super().destroy_node()
+
+
+def _dropped_height(instance: int, scene: list[dict], floor_z: float) -> float:
+    """The grasped instance's estimated height once dropped (:func:`dropped_height`) from the
+    plan's scene; unknown SQ: the default."""
+    for sq in scene:
+        if int(sq.get("instance_id", -1)) == int(instance) and "scales" in sq:
+            try:
+                return dropped_height(sq["translation"], sq["rotation"], sq["scales"], floor_z)
+            except (KeyError, RgbsqError, ValueError):
+                break
+    return dropped_height(None, None, None, floor_z)
 
 
 def _held_object(

@@ -143,9 +143,12 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
         assert r["timings"]["motion"] > 0
     assert summary[0]["attempts"] == len(executed)
     # the log names the true object of every pick, and what was left
+    # and, for each object placed, the drop spot it was counted at and its estimated height
     for r in records:
         if r["outcome"] == "success":
             assert r["extra"]["target_object"]["object_name"], r["extra"]
+            assert r["extra"]["drop_spot"] in range(9), r["extra"]
+            assert 0.0 < r["extra"]["dropped_height_m"] < 0.5, r["extra"]
     assert len(summary[0]["left_in_source_bin"]) == summary[0]["source_left"], summary
 
 

@@ -27,6 +27,7 @@ import json
 import signal
 import threading
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -310,6 +311,8 @@ class CellController(Node):
                 f"planner_mode must be service or ground_truth, got {p('planner_mode')!r}"
             )
         self._view = SourceBinView.of(self.cell, p("view_margin_px"))
+        # finds a transfer move's clear sample while the arm approaches, grasps and lifts
+        self._view_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="view_check")
         if self._view.arm_hides_bin(np.array(p("home"))):
             raise ConfigError(
                 "the home joints put the arm in the camera's view of the source bin (every image "
@@ -857,23 +860,62 @@ class CellController(Node):
         if self._prefetch is not None:
             extra["plan_sent_at_transfer"] = round(float(progress), 2)
 
-    def _prefetch_once_clear(self, traj, extra: dict, held: HeldObject | None):
+    def _clear_sample_early(
+        self, plan, held: HeldObject | None
+    ) -> tuple[np.ndarray, Future] | None:
+        """Start finding the plan's transfer move's clear sample (:meth:`SourceBinView.
+        clear_from`, with the carried object ``held``) on a worker thread, while the arm
+        approaches, grasps and lifts: (the move's positions, the future index), or None when
+        no prefetch is wanted."""
+        if not self._prefetch_wanted():
+            return None
+        for step in plan.steps:
+            if step.name == "transfer" and step.trajectory is not None:
+                positions = step.trajectory.positions
+                return positions, self._view_pool.submit(self._view.clear_from, positions, held)
+        return None
+
+    def _prefetch_once_clear(
+        self,
+        traj,
+        extra: dict,
+        held: HeldObject | None,
+        early: tuple[np.ndarray, Future] | None = None,
+    ):
         """A poll for the transfer move's wait (plan_while_placing): it sends the next plan
         request once the arm has passed the move's first sample from which the planned path,
         with the carried object (``held``), stays out of the source bin's view and the measured
-        joints are out of it too. That sample is found on the first poll, while the arm already
-        moves (about 0.1 s for a 70-sample move); a move that ends in the view sends nothing
-        (the next plan is then asked for after the place). None when no prefetch is wanted."""
+        joints are out of it too. That sample comes from ``early`` (:meth:`_clear_sample_early`)
+        when it was found for this very path, else it is found on the first poll, while the
+        arm already moves (about 0.1 s for a 70-sample move, more on a busy CPU); a move that
+        ends in the view sends nothing (the next plan is then asked for after the place). None
+        when no prefetch is wanted."""
         if not self._prefetch_wanted():
             return None
         last = max(len(traj.positions) - 1, 1)
-        start: list[int | None] = []  # filled on the first poll
+        start: list[int | None] = []  # filled on the first poll that has it
+
+        pending = object()
+
+        def clear_sample():
+            """The clear sample (int or None), or ``pending`` while the worker still looks."""
+            if early is not None and early[0] is traj.positions:
+                if not early[1].done():
+                    return pending
+                try:
+                    return early[1].result()
+                except Exception as error:  # the worker failed: find it here instead
+                    self.get_logger().warn(f"view check on the worker failed: {error}")
+            return self._view.clear_from(traj.positions, held)
 
         def poll() -> None:
             if not self._prefetch_wanted():
                 return
             if not start:
-                start.append(self._view.clear_from(traj.positions, held))
+                sample = clear_sample()
+                if sample is pending:
+                    return
+                start.append(sample)
                 if start[0] is None:
                     self.get_logger().warn(
                         "the transfer pose leaves the arm in the camera's view of the source "
@@ -1086,6 +1128,7 @@ class CellController(Node):
         object the gripper carries after closing, for the camera-view check of the transfer."""
         motion = 0.0
         held = True
+        early = None if push else self._clear_sample_early(plan, carried)
         for step in plan.steps:
             if step.kind == "arm":
                 traj = step.trajectory
@@ -1096,7 +1139,7 @@ class CellController(Node):
                         traj = plan_move(q_now, traj.positions[-1], self._slow_config)
                     watch = None
                     if step.name == "transfer" and not push:
-                        watch = self._prefetch_once_clear(traj, extra, carried)
+                        watch = self._prefetch_once_clear(traj, extra, carried, early)
                     ok, why = self._send_trajectory(traj, on_poll=watch)
                     if not ok and "trajectory error -1" in why:
                         # the arm was not where the step starts (e.g. knocked by contact while
@@ -1186,6 +1229,7 @@ class CellController(Node):
         self._stop.set()
         if self._worker is not None:
             self._worker.join(timeout=5.0)
+        self._view_pool.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
 
 

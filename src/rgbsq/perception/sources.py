@@ -48,8 +48,8 @@ class OpenCVDeviceSource:
     Capture drivers queue the frames the camera delivers (V4L2: a few buffers), so a caller
     that reads slower than the camera delivers (the node publishes at ``rate_hz``, e.g. 5 Hz,
     from a camera running at e.g. 30 fps) would get the oldest queued frame, several frames
-    behind, and stamp it as new. A reader thread therefore reads the device continuously and keeps only the
-    newest frame with the time it came out of the driver (:attr:`frame_time`).
+    behind, and stamp it as new. A reader thread therefore reads the device continuously and
+    keeps only the newest frame with the time it came out of the driver (:attr:`frame_time`).
 
     Args:
         device: index or path.

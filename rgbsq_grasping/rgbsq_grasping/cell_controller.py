@@ -1233,15 +1233,24 @@ class CellController(Node):
         super().destroy_node()
 
 
-def _dropped_height(instance: int, scene: list[dict], floor_z: float) -> float:
-    """The grasped instance's estimated height once dropped (:func:`dropped_height`) from the
-    plan's scene; unknown SQ: the default."""
+def _grasped_sq(instance: int, scene: list[dict]) -> dict | None:
+    """The plan's scene entry (centre, rotation, scales) of the grasped ``instance``; None when
+    the scene has none for it."""
     for sq in scene:
         if int(sq.get("instance_id", -1)) == int(instance) and "scales" in sq:
-            try:
-                return dropped_height(sq["translation"], sq["rotation"], sq["scales"], floor_z)
-            except (KeyError, RgbsqError, ValueError):
-                break
+            return sq
+    return None
+
+
+def _dropped_height(instance: int, scene: list[dict], floor_z: float) -> float:
+    """The grasped instance's estimated height once dropped (:func:`dropped_height`); unknown
+    SQ: the default."""
+    sq = _grasped_sq(instance, scene)
+    if sq is not None:
+        try:
+            return dropped_height(sq["translation"], sq["rotation"], sq["scales"], floor_z)
+        except (KeyError, RgbsqError, ValueError):
+            pass
     return dropped_height(None, None, None, floor_z)
 
 
@@ -1251,12 +1260,12 @@ def _held_object(
     """The carried object for the view check (:meth:`HeldObject.around`): the grasped
     instance's SQ as the plan's scene gives it (not known when the scene has none), lifted with
     the TCP at ``T_world_grasp`` from the source bin floor at world z ``floor_z`` [m]."""
-    for sq in scene:
-        if int(sq.get("instance_id", -1)) == int(instance) and "scales" in sq:
-            try:
-                return HeldObject.around(T_world_grasp, sq["translation"], sq["scales"], floor_z)
-            except (KeyError, RgbsqError):
-                break
+    sq = _grasped_sq(instance, scene)
+    if sq is not None:
+        try:
+            return HeldObject.around(T_world_grasp, sq["translation"], sq["scales"], floor_z)
+        except (KeyError, RgbsqError):
+            pass
     return HeldObject.around(T_world_grasp, None, None, floor_z)
 
 

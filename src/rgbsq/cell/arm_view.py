@@ -24,9 +24,12 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.geometry import invert_transform
+from rgbsq.geometry.transforms import transform_points
 from rgbsq.robot.kinematics import fk_tcp
 from rgbsq.robot.surface import arm_surface_points, cylinder_points
 from rgbsq.sim.config import CellConfig
+from rgbsq.sq.sampling import sample_surface_local
 
 #: height above the rim up to which an object still counts as in the bin [m] (as the cell's own
 #: in-bin test)
@@ -41,13 +44,10 @@ MIN_HANG_RADIUS_M = 0.04
 
 
 def _sphere(centre: np.ndarray, radius: float, spacing: float) -> np.ndarray:
-    """Points (n, 3) on a sphere, about ``spacing`` [m] apart (a Fibonacci lattice)."""
+    """Points (n, 3) on a sphere, about ``spacing`` [m] apart (the SQ core's near-uniform
+    sampling of an SQ with equal scales and unit shapes)."""
     n = max(16, int(np.ceil(4 * np.pi * radius**2 / spacing**2)))
-    k = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * k / n
-    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
-    r = np.sqrt(1.0 - z**2)
-    return centre + radius * np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+    return centre + sample_surface_local(np.full(3, radius), np.ones(2), n)
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,9 +91,7 @@ class HeldObject:
             length = hang + margin_m
             column_centre = T[:3, 3] - np.array([0.0, 0.0, length / 2])  # hangs from the TCP
             parts.append(cylinder_points(column_radius, length, column_centre, "z", spacing))
-        world = np.concatenate(parts)
-        T_tcp_world = np.linalg.inv(T)
-        return HeldObject(world @ T_tcp_world[:3, :3].T + T_tcp_world[:3, 3])
+        return HeldObject(transform_points(invert_transform(T), np.concatenate(parts)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -247,12 +247,9 @@ def solve_branch(
             break  # the first option in order (spot, then centre; grasp orientation kept first)
     if not options:
         raise UnreachableGraspError("transfer", last_error or "transfer unreachable")
-    # the first option that swings little; else the one that swings least
-    _swing, transfer, place, q_t, q_p = (
-        options[-1]
-        if options[-1][0] <= TRANSFER_SWING_MAX_RAD
-        else min(options, key=lambda o: o[0])
-    )
+    # the first option in order that swings little; else the one that swings least
+    small = [o for o in options if o[0] <= TRANSFER_SWING_MAX_RAD]
+    _swing, transfer, place, q_t, q_p = small[0] if small else min(options, key=lambda o: o[0])
     poses.update(transfer=transfer, place=place)
     joints.update(transfer=q_t, place=q_p)
     return poses, joints

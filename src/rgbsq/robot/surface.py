@@ -50,8 +50,10 @@ def _box(size, centre, spacing: float) -> np.ndarray:
     return grid[on_face] + np.asarray(centre, dtype=float)
 
 
+@functools.lru_cache(maxsize=4)
 def _gripper_points(spacing: float) -> np.ndarray:
-    """Points (n, 3) of the 2F-85 in the tool0 frame, fingers fully open [m]."""
+    """Points (n, 3) of the 2F-85 in the tool0 frame, fingers fully open [m]; cached and
+    read-only (shared by every call)."""
     z_body = urdf.COUPLING_HEIGHT + urdf.BODY_HEIGHT / 2
     parts = [
         cylinder_points(
@@ -71,12 +73,7 @@ def _gripper_points(spacing: float) -> np.ndarray:
         x = sign * (grp.GAP_MAX_M / 2 + thickness / 2)
         size = (thickness, max(urdf.PAD_WIDTH, urdf.BAR_WIDTH), length)
         parts.append(_box(size, (x, 0.0, z_base + length / 2), spacing))
-    return np.concatenate(parts)
-
-
-@functools.lru_cache(maxsize=4)
-def _gripper_points_cached(spacing: float) -> np.ndarray:
-    points = _gripper_points(spacing)
+    points = np.concatenate(parts)
     points.flags.writeable = False
     return points
 
@@ -114,6 +111,6 @@ def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
         T = frames[..., k, :, :]
         out.append(pts @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
     T = F[..., 6, :, :]
-    g = _gripper_points_cached(spacing)
+    g = _gripper_points(spacing)
     out.append(g @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
     return np.concatenate(out, axis=-2)

@@ -18,6 +18,15 @@ sq_fitting_node:
     # the eval fit means but made the cell's refinement 1.3x (ideal) to 1.6x (tof) slower per
     # round for no gain in picks (src/rgbsq/models/MODEL_CARD.md, "Second look")
     second_look_deg: 0.0
+    # hand back an earlier request's fit of an instance whose view is unchanged: its footprint
+    # and the depths in and around it (its SQ's silhouette grown by 4 cells of 4 mrad) as they
+    # were when it was fitted (src/rgbsq/fitting/reuse.py); false fits every instance each time
+    reuse_unchanged_fits: true
+    # the view may differ by this much in depth, cell by cell, one cell of slack for edge
+    # pixels [m]; 1 mm sensor noise agrees on 98 % of the cells, a 5 mm lift on 52 %
+    reuse_depth_tol_m: 0.004
+    # one fit serves at most this many later requests before the object is fitted again
+    reuse_max_reuses: 10
     publish_markers: true
     # fit every InstanceCloudArray arriving on instance_clouds (streaming use); the cell's
     # graph asks through the fit_superquadrics service instead (results are published either way)

@@ -7,6 +7,11 @@ Serves      fit_superquadrics (rgbsq_msgs/srv/FitSuperquadrics)
 
 Bad clouds (empty, too few points, NaN, huge) are reported per instance; the others are still
 fitted. A request that arrives while a fit is running is answered at once with success=false.
+
+With ``reuse_unchanged_fits`` an instance whose view has not changed since an earlier request
+fitted it (same footprint, same depths in and around it: :mod:`rgbsq.fitting.reuse`) gets that
+fit back instead of a new one (status ``reused``); in the cell most objects stay put between
+picks. Changing a reuse or a fitter parameter forgets every fit.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from visualization_msgs.msg import MarkerArray
 
 from rgbsq.fitting.pipeline import METHODS as FIT_METHODS
 from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
+from rgbsq.fitting.reuse import ReuseConfig
 from rgbsq.geometry import transform_points
 from rgbsq.rosconv import pointcloud2_to_xyz, superquadric_to_msg, transform_msg_to_matrix
 from rgbsq.rosconv.markers import superquadric_markers
@@ -85,6 +91,30 @@ class SqFittingNode(Node):
                 floating_point_range=[
                     FloatingPointRange(from_value=0.0, to_value=359.0, step=0.0)
                 ],
+            ),
+        )
+        self.declare_parameter(
+            "reuse_unchanged_fits",
+            True,
+            _descriptor(
+                "hand back an earlier request's fit of an instance whose view is unchanged "
+                "(rgbsq.fitting.reuse); false: fit every instance of every request"
+            ),
+        )
+        self.declare_parameter(
+            "reuse_depth_tol_m",
+            ReuseConfig().depth_tol_m,
+            _descriptor(
+                "a reused fit's view may differ by this much in depth, cell by cell [m]",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.05, step=0.0)],
+            ),
+        )
+        self.declare_parameter(
+            "reuse_max_reuses",
+            ReuseConfig().max_reuses,
+            _descriptor(
+                "one fit serves at most this many later requests, then it is fitted again",
+                integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)],
             ),
         )
         self.declare_parameter("publish_markers", True, _descriptor("publish RViz SQ meshes"))
@@ -143,9 +173,18 @@ class SqFittingNode(Node):
                     max_extent=self.get_parameter("max_extent_m").value,
                     refine_workers=self.get_parameter("refine_workers").value,
                     second_look_deg=self.get_parameter("second_look_deg").value,
+                    reuse=self._reuse_config(),
                 )
             )
         return self._fitters[method]
+
+    def _reuse_config(self) -> ReuseConfig | None:
+        if not self.get_parameter("reuse_unchanged_fits").value:
+            return None
+        return ReuseConfig(
+            depth_tol_m=float(self.get_parameter("reuse_depth_tol_m").value),
+            max_reuses=int(self.get_parameter("reuse_max_reuses").value),
+        )
 
     def _validate_parameters(self, params) -> SetParametersResult:
         for param in params:
@@ -161,7 +200,19 @@ class SqFittingNode(Node):
                 return SetParametersResult(successful=False, reason="refine_workers in 1..16")
             if param.name == "second_look_deg" and not 0.0 <= param.value <= 359.0:
                 return SetParametersResult(successful=False, reason="second_look_deg in 0..359")
-        rebuild = ("min_points", "max_extent_m", "refine_workers", "second_look_deg")
+            if param.name == "reuse_depth_tol_m" and not 0.0 <= param.value <= 0.05:
+                return SetParametersResult(successful=False, reason="reuse_depth_tol_m in 0..0.05")
+            if param.name == "reuse_max_reuses" and not 1 <= param.value <= 1000:
+                return SetParametersResult(successful=False, reason="reuse_max_reuses in 1..1000")
+        rebuild = (
+            "min_points",
+            "max_extent_m",
+            "refine_workers",
+            "second_look_deg",
+            "reuse_unchanged_fits",
+            "reuse_depth_tol_m",
+            "reuse_max_reuses",
+        )
         if any(p.name in rebuild for p in params):
             self._fitters.clear()  # rebuilt with the new values on next use
         return SetParametersResult(successful=True)
@@ -190,8 +241,12 @@ class SqFittingNode(Node):
             result = self._fit_and_publish(request.clouds, method=request.method)
             response.superquadrics, response.statuses, response.timings = result
             fitted = sum(s.success for s in response.statuses)
+            reused = sum(s.reused for s in response.statuses)
             response.success = True
-            response.message = f"fitted {fitted} of {len(response.statuses)} instances"
+            response.message = (
+                f"fitted {fitted} of {len(response.statuses)} instances ({reused} reused)"
+            )
+            self.get_logger().info(response.message)
         except Exception as error:
             response.success = False
             response.message = f"fitting failed: {error}"
@@ -228,7 +283,10 @@ class SqFittingNode(Node):
             ok = fit.superquadric is not None
             statuses.append(
                 InstanceFitStatus(
-                    instance_id=fit.instance_id, success=ok, reason="" if ok else str(fit.error)
+                    instance_id=fit.instance_id,
+                    success=ok,
+                    reason="" if ok else str(fit.error),
+                    reused=fit.reused,
                 )
             )
             for stage, ms in fit.timings_ms.items():

@@ -46,3 +46,54 @@ def test_second_look_reaches_the_fitter_and_out_of_range_values_are_refused(fitt
     (result,) = fitting_node.set_parameters([Parameter("second_look_deg", value=90.0)])
     assert result.successful
     assert fitting_node._fitter("full").config.second_look_deg == 90.0  # rebuilt with it
+
+
+def _clouds_msg(drop=()):
+    """An InstanceCloudArray of three boxes seen from 0.7 m (camera-frame clouds)."""
+    import numpy as np
+    from geometry_msgs.msg import TransformStamped
+
+    from rgbsq.fitting import dataset_synth as ds
+    from rgbsq.geometry.transforms import quat_xyzw_from_matrix
+    from rgbsq.rosconv import xyz_to_pointcloud2
+    from rgbsq_msgs.msg import InstanceCloud, InstanceCloudArray
+
+    T_world_camera = ds.look_at_pose(np.array([0.0, 0.0, 0.7]), np.zeros(3))
+    boxes = {"A": (-0.1, 0.0), "B": (-0.04, 0.0), "C": (0.1, 0.06)}
+    objs = []
+    for name, (x, y) in boxes.items():
+        if name not in drop:
+            T = np.eye(4)
+            T[:3, 3] = (x, y, 0.02)
+            half = np.array([0.025, 0.03, 0.02])
+            objs.append(ds.SceneObject(len(objs), half, np.array([0.2, 0.2]), T))
+    msg = InstanceCloudArray()
+    msg.header.frame_id = "camera_optical_frame"
+    msg.world_from_camera = TransformStamped()
+    msg.world_from_camera.header.frame_id = "world"
+    t, q = msg.world_from_camera.transform.translation, msg.world_from_camera.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in T_world_camera[:3, 3])
+    q.x, q.y, q.z, q.w = (float(v) for v in quat_xyzw_from_matrix(T_world_camera[:3, :3]))
+    for k, cam_pts in sorted(ds.render_partial_clouds(objs, T_world_camera, 50).items()):
+        msg.instances.append(
+            InstanceCloud(instance_id=k + 1, cloud=xyz_to_pointcloud2(cam_pts.astype("float32")))
+        )
+    return msg
+
+
+def test_unchanged_instances_are_reused_across_requests_and_the_switch_turns_it_off(fitting_node):
+    assert fitting_node._fitter("full").config.reuse is not None  # on by default
+    (result,) = fitting_node.set_parameters([Parameter("reuse_depth_tol_m", value=0.2)])
+    assert not result.successful
+    _, statuses, _ = fitting_node._fit_and_publish(_clouds_msg(), method="")
+    assert [s.reused for s in statuses] == [False, False, False]
+    _, statuses, timings = fitting_node._fit_and_publish(_clouds_msg(), method="")
+    assert [s.reused for s in statuses] == [True, True, True]
+    assert "refine" not in {t.stage for t in timings}
+    # B taken away: A, beside it, is fitted anew; C, far off, is reused
+    _, statuses, _ = fitting_node._fit_and_publish(_clouds_msg(drop=("B",)), method="")
+    assert [s.reused for s in statuses] == [False, True]
+    (result,) = fitting_node.set_parameters([Parameter("reuse_unchanged_fits", value=False)])
+    assert result.successful and fitting_node._fitter("full").config.reuse is None
+    _, statuses, _ = fitting_node._fit_and_publish(_clouds_msg(drop=("B",)), method="")
+    assert not any(s.reused for s in statuses)

@@ -52,6 +52,7 @@ import numpy.typing as npt
 
 from rgbsq.errors import ConfigError, MissingResourceError
 from rgbsq.fitting.refine import QUALITY_SCALE_M
+from rgbsq.fitting.reuse import FitMemory, ReuseConfig
 from rgbsq.sq import Superquadric, orthonormalize
 
 METHODS = ("full", "no_pre", "no_post", "no_global", "no_local", "optim_only")
@@ -118,6 +119,9 @@ class FitterConfig:
     # not depend on it: every refinement draws from its own seeded generator
     refine_workers: int = 2
     seed: int = 0
+    # stateful: hand back the previous request's fit of an instance whose view is unchanged
+    # (rgbsq.fitting.reuse; None: fit every instance afresh, as every evaluation does)
+    reuse: ReuseConfig | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.refine_workers, int) or self.refine_workers < 1:
@@ -138,7 +142,9 @@ class InstanceFit:
     """Result for one instance. superquadric is None when ``error`` is set.
 
     quality: mean over the observed points of exp(-|radial distance| / 5 mm), in (0, 1];
-    timings_ms: per stage (the batched network time is divided by the batch size).
+    timings_ms: per stage (the batched network time is divided by the batch size);
+    reused: the SQ is an earlier request's fit of the same, unchanged view
+    (:mod:`rgbsq.fitting.reuse`); its quality is recomputed on this cloud.
     """
 
     instance_id: int
@@ -147,6 +153,7 @@ class InstanceFit:
     n_points: int
     error: str | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
+    reused: bool = False
 
 
 def view_frame(points: np.ndarray, viewpoint: np.ndarray) -> np.ndarray:
@@ -182,6 +189,12 @@ class SceneFitter:
                     f"`rgbsq train --ablation ...` or use method 'optim_only'"
                 )
             self._net = load_model(path)
+        self._memory = FitMemory(cfg.reuse) if cfg.reuse is not None else None
+
+    def forget(self) -> None:
+        """Drop the remembered fits (``config.reuse``): the next request fits every instance."""
+        if self._memory is not None:
+            self._memory.clear()
 
     @property
     def n_points(self) -> int:
@@ -366,6 +379,35 @@ class SceneFitter:
             for future in [pool.submit(work, k) for k in range(n)]:
                 future.result()
 
+    def _reuse_matches(
+        self,
+        raw: list[tuple[np.ndarray, np.ndarray]],
+        context: list[np.ndarray],
+        timings: list[dict[str, float]],
+    ) -> dict:
+        """{index into ``raw``: ReuseMatch} of the instances whose remembered fit still holds
+        (:mod:`rgbsq.fitting.reuse`); empty without ``config.reuse``. Instances seen from
+        different viewpoints in one request are all fitted (and the memory cleared)."""
+        memory = self._memory
+        if memory is None or not raw:
+            return {}
+        viewpoints = np.array([vp for _, vp in raw])
+        if np.ptp(viewpoints, axis=0).max() > 1e-3:
+            memory.clear()
+            memory.begin([], viewpoints[0])
+            for cloud, _ in raw:
+                memory.match(cloud)
+            return {}
+        memory.begin([c for c, _ in raw] + list(context), viewpoints[0])
+        found = {}
+        for k, (cloud, _) in enumerate(raw):
+            t0 = time.perf_counter()
+            match = memory.match(cloud)
+            timings[k]["reuse_check"] = 1e3 * (time.perf_counter() - t0)
+            if match is not None:
+                found[k] = match
+        return found
+
     def fit_instances(
         self,
         instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]],
@@ -381,6 +423,7 @@ class SceneFitter:
         cfg = self.config
         results: dict[int, InstanceFit] = {}
         ready = []  # (position, id, cloud in view frame, T_frame_view, n_raw, timings)
+        raw: list[tuple[np.ndarray, np.ndarray]] = []  # per ready: valid cloud, viewpoint
         dense: dict[int, np.ndarray | None] = {}  # denser refinement clouds (refine_points)
         for pos, (iid, pts, vp) in enumerate(instances):
             timings: dict[str, float] = {}
@@ -406,27 +449,41 @@ class SceneFitter:
                 continue
             timings["preprocess"] = 1e3 * (time.perf_counter() - t0)
             ready.append((pos, int(iid), cloud, T_fv, n_raw, timings))
+            raw.append((valid, viewpoint))
         # every instance's cloud in the input frame (occluders of the others)
         scene_pts = [r[2] @ r[3][:3, :3].T + r[3][:3, 3] for r in ready]
         extra = [np.asarray(c, dtype=float).reshape(-1, 3) for c in context]
-        sqs: list[Superquadric] = []
-        seconds: list[Superquadric | None] = [None] * len(ready)
-        if ready and self._net is not None:
+        reused = self._reuse_matches(raw, extra, [r[5] for r in ready])
+        to_fit = [k for k in range(len(ready)) if k not in reused]
+        sqs: dict[int, Superquadric] = {}
+        seconds: dict[int, Superquadric | None] = {}
+        if to_fit and self._net is not None:
             t0 = time.perf_counter()
             try:
-                sqs, seconds = self._looks([r[2] for r in ready])
+                first, second = self._looks([ready[k][2] for k in to_fit])
+                sqs = dict(zip(to_fit, first, strict=True))
+                seconds = dict(zip(to_fit, second, strict=True))
             except Exception as exc:  # every instance of the batch gets the error
-                for pos, iid, _, _, n_raw, timings in ready:
+                for k in to_fit:
+                    pos, iid, _, _, n_raw, timings = ready[k]
                     results[pos] = InstanceFit(
                         iid, None, 0.0, n_raw, f"network_failed: {exc}", timings
                     )
-                ready = []
-            per = 1e3 * (time.perf_counter() - t0) / max(len(ready), 1)
-            for r in ready:
-                r[5]["network"] = per
+                to_fit = []
+            per = 1e3 * (time.perf_counter() - t0) / max(len(to_fit), 1)
+            for k in to_fit:
+                ready[k][5]["network"] = per
 
         def fit_one(k: int) -> None:
             pos, iid, cloud, T_fv, n_raw, timings = ready[k]
+            if pos in results:  # the network failed on it
+                return
+            if k in reused:
+                sq = reused[k].superquadric
+                d = np.abs(sq.radial_distance(scene_pts[k]))
+                quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
+                results[pos] = InstanceFit(iid, sq, quality, n_raw, None, timings, reused=True)
+                return
             occ = None
             if cfg.use_occluders and len(ready) + len(extra) > 1:
                 others = np.concatenate([c for j, c in enumerate(scene_pts) if j != k] + extra)
@@ -458,4 +515,6 @@ class SceneFitter:
                 results[pos] = InstanceFit(iid, None, 0.0, n_raw, f"fit_failed: {exc}", timings)
 
         self._for_each(fit_one, len(ready))
+        if self._memory is not None:
+            self._memory.remember([results[r[0]].superquadric for r in ready])
         return [results[i] for i in range(len(instances))]

@@ -59,7 +59,7 @@ def _clouds_msg(drop=()):
     from rgbsq_msgs.msg import InstanceCloud, InstanceCloudArray
 
     T_world_camera = ds.look_at_pose(np.array([0.0, 0.0, 0.7]), np.zeros(3))
-    boxes = {"A": (-0.1, 0.0), "B": (-0.04, 0.0), "C": (0.1, 0.06)}
+    boxes = {"A": (-0.1, 0.0), "B": (-0.045, 0.0), "C": (0.1, 0.06)}  # A, B 5 mm apart
     objs = []
     for name, (x, y) in boxes.items():
         if name not in drop:

@@ -11,7 +11,8 @@ fitted. A request that arrives while a fit is running is answered at once with s
 With ``reuse_unchanged_fits`` an instance whose view has not changed since an earlier request
 fitted it (same footprint, same depths in and around it: :mod:`rgbsq.fitting.reuse`) gets that
 fit back instead of a new one (status ``reused``); in the cell most objects stay put between
-picks. Changing a reuse or a fitter parameter forgets every fit.
+picks. A request with ``refit_all`` (the planner passes PlanGrasp's ``refit``), or a change of
+a reuse or a fitter parameter, forgets every fit.
 """
 
 from __future__ import annotations
@@ -238,7 +239,9 @@ class SqFittingNode(Node):
             response.message = f"busy: another fit is still running after {wait_s:.1f} s; retry"
             return response
         try:
-            result = self._fit_and_publish(request.clouds, method=request.method)
+            result = self._fit_and_publish(
+                request.clouds, method=request.method, refit_all=request.refit_all
+            )
             response.superquadrics, response.statuses, response.timings = result
             fitted = sum(s.success for s in response.statuses)
             reused = sum(s.reused for s in response.statuses)
@@ -256,7 +259,7 @@ class SqFittingNode(Node):
         return response
 
     # -- work ----------------------------------------------------------------------------------
-    def _fit_and_publish(self, msg: InstanceCloudArray, method: str):
+    def _fit_and_publish(self, msg: InstanceCloudArray, method: str, refit_all: bool = False):
         if method and method not in FIT_METHODS:
             raise ValueError(f"unknown method {method!r}; allowed: {list(FIT_METHODS)}")
         started = time.perf_counter()
@@ -273,6 +276,8 @@ class SqFittingNode(Node):
             inputs.append((instance.instance_id, points_world, camera_origin_world))
         convert_s = time.perf_counter() - started
         fitter = self._fitter(method or self.get_parameter("method").value)
+        if refit_all:
+            fitter.forget()
         fits = fitter.fit_instances(inputs)
 
         header = Header(stamp=msg.header.stamp, frame_id=world_frame)

@@ -366,6 +366,7 @@ class CellController(Node):
         self.finished = threading.Event()
         self._worker: threading.Thread | None = None
         self._prefetch: PendingPlan | None = None  # plan_grasp sent during the last place
+        self._refit_next = False  # the next plan fits every object afresh (PlanGrasp.refit)
         if p("autostart"):
             self._launch()
         self.get_logger().info(
@@ -653,6 +654,7 @@ class CellController(Node):
                 break
             self._emit(record)
             state.record(record.outcome)
+            self._refit_next = record.outcome != "success"
             if record.outcome in ("failed", "pushed", "error") and not self._clear_view():
                 state.finish("the arm is stuck in the camera's view (moves home blocked)")
                 break
@@ -784,7 +786,8 @@ class CellController(Node):
         prefetched = response is not None
         if response is None:
             self._out_of_view()
-            request = PlanGrasp.Request(target_instance_id=int(target))
+            # after a round that placed nothing, the fits of the unchanged view led nowhere
+            request = PlanGrasp.Request(target_instance_id=int(target), refit=self._refit_next)
             response = self._retrying(
                 "plan_grasp",
                 lambda: self._service(self._plan_client, request, self.p("plan_timeout_s")),

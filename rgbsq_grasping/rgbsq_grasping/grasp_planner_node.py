@@ -360,7 +360,9 @@ class GraspPlannerNode(Node):
 
         t0 = time.perf_counter()
         fit_request = FitSuperquadrics.Request(
-            clouds=clouds, method=self.get_parameter("fitting_method").value
+            clouds=clouds,
+            method=self.get_parameter("fitting_method").value,
+            refit_all=bool(request.refit),
         )
         fitted = call_service(
             self._fit, fit_request, float(self.get_parameter("fitting_timeout_s").value)

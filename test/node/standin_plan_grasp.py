@@ -4,8 +4,8 @@ The real grasp_planner_node needs the perception nodes (detect_instances), which
 yet; this serves PlanGrasp from the simulator's true SQs (sim/get_object_poses) with the planner
 core (rgbsq.cell.oracle). With ``-p unreachable_first:=true`` it puts an unreachable grasp
 (1.5 m beyond the robot) first, so the controller must skip it; with ``-p no_grasps:=true`` it
-answers "nothing reachable" (with the scene, and whether the arm was at home when asked), so
-the controller must fall back to pushing;
+answers "nothing reachable" (with the scene, whether the arm was at home when asked and the
+request's ``refit``), so the controller must fall back to pushing;
 with ``-p sees_nothing:=true`` it answers "no objects detected" although objects are left.
 A grasp's reply says how many objects were in the target bin and in neither bin (carried) when
 the request came.
@@ -103,7 +103,10 @@ class StandIn(Node):
         if not grasps or self.get_parameter("no_grasps").value:
             at_home = self.q is not None and np.max(np.abs(self.q - ur5e.Q_HOME)) < 0.01
             response.success = False
-            response.message = f"nothing reachable (arm {'at' if at_home else 'away from'} home)"
+            response.message = (
+                f"nothing reachable (arm {'at' if at_home else 'away from'} home, "
+                f"refit {request.refit})"
+            )
             return response
         # what the cell held when the request came (an object in neither bin is being carried)
         carried = sum(

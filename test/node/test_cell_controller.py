@@ -179,6 +179,9 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     assert summary["attempts"] == 0 and summary["stop_reason"].startswith("no grasp left"), summary
     # after each push the arm went home, out of the camera's view, before the next plan
     assert all("arm at home" in r["reason"] for r in records[2:]), [r["reason"] for r in records]
+    # every round after one that placed nothing asks for fresh fits
+    refits = [r["extra"]["plan_message"].endswith("refit True)") for r in records]
+    assert refits == [False, True, True, True], [r["extra"]["plan_message"] for r in records]
     moves = []
     for before, after in itertools.pairwise(records[:3]):
         push = before["extra"]["push"]

@@ -93,6 +93,12 @@ def test_unchanged_instances_are_reused_across_requests_and_the_switch_turns_it_
     # B taken away: A, beside it, is fitted anew; C, far off, is reused
     _, statuses, _ = fitting_node._fit_and_publish(_clouds_msg(drop=("B",)), method="")
     assert [s.reused for s in statuses] == [False, True]
+    # refit_all (PlanGrasp.refit, after a round that placed nothing) fits all of them again
+    msg = _clouds_msg(drop=("B",))
+    _, statuses, _ = fitting_node._fit_and_publish(msg, method="", refit_all=True)
+    assert [s.reused for s in statuses] == [False, False]
+    _, statuses, _ = fitting_node._fit_and_publish(msg, method="")
+    assert [s.reused for s in statuses] == [True, True]
     (result,) = fitting_node.set_parameters([Parameter("reuse_unchanged_fits", value=False)])
     assert result.successful and fitting_node._fitter("full").config.reuse is None
     _, statuses, _ = fitting_node._fit_and_publish(_clouds_msg(drop=("B",)), method="")

@@ -56,3 +56,37 @@ def node_graph(ros_domain, tmp_path):
     graph = NodeGraph(loopback_ros_env(ros_domain), tmp_path / "logs")
     yield graph
     graph.stop()
+
+
+@pytest.fixture(scope="session")
+def tiny_models(tmp_path_factory):
+    """A folder of randomly initialised, tiny SQNet checkpoints (sqnet_full / no_global /
+    no_local.pt, seeded): the fitting pipeline end to end in milliseconds, not a useful fit."""
+    import torch
+
+    from rgbsq.fitting.network import NetConfig, SQNet
+
+    tiny = NetConfig(
+        n_points=64,
+        k=8,
+        edge_channels=(8, 8, 8, 8),
+        global_channels=(8,),
+        emb_dim=16,
+        mlp=(16,),
+        dynamic_graph=False,
+    )
+    folder = tmp_path_factory.mktemp("tiny_models")
+    torch.manual_seed(0)
+    for name in ("full", "no_global", "no_local"):
+        cfg = NetConfig(
+            **{
+                **tiny.to_dict(),
+                "use_global": name != "no_global",
+                "use_local": name != "no_local",
+            }
+        )
+        torch.save(
+            {"model": SQNet(cfg).state_dict(), "net_config": cfg.to_dict()},
+            folder / f"sqnet_{name}.pt",
+        )
+    return folder

@@ -6,39 +6,11 @@ import torch
 
 from rgbsq.errors import ConfigError, MissingResourceError
 from rgbsq.fitting import dataset_synth as ds
-from rgbsq.fitting.network import NetConfig, SQNet
 from rgbsq.fitting.pipeline import FitterConfig, SceneFitter, view_frame
 from rgbsq.metrics import mte_mm, sq_errors
 from rgbsq.sq import Superquadric
 
 torch.set_num_threads(1)
-TINY = NetConfig(
-    n_points=64,
-    k=8,
-    edge_channels=(8, 8, 8, 8),
-    global_channels=(8,),
-    emb_dim=16,
-    mlp=(16,),
-    dynamic_graph=False,
-)
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("models")
-    torch.manual_seed(0)
-    for name in ("full", "no_global", "no_local"):
-        cfg = NetConfig(
-            **{
-                **TINY.to_dict(),
-                "use_global": name != "no_global",
-                "use_local": name != "no_local",
-            }
-        )
-        torch.save(
-            {"model": SQNet(cfg).state_dict(), "net_config": cfg.to_dict()}, d / f"sqnet_{name}.pt"
-        )
-    return d
 
 
 def _scene():
@@ -52,7 +24,7 @@ def _scene():
     return objs, clouds, gts, T_wc
 
 
-def test_bad_clouds_reported_per_instance_others_fitted(model_dir):
+def test_bad_clouds_reported_per_instance_others_fitted(tiny_models):
     _, clouds, _, _ = _scene()
     good = next(iter(clouds.values()))
     nan_cloud = good.copy()
@@ -64,7 +36,7 @@ def test_bad_clouds_reported_per_instance_others_fitted(model_dir):
         (4, nan_cloud, None),
         (5, good * 50.0, None),
     ]
-    fitter = SceneFitter(FitterConfig(method="no_post", checkpoint_dir=str(model_dir)))
+    fitter = SceneFitter(FitterConfig(method="no_post", checkpoint_dir=str(tiny_models)))
     out = fitter.fit_instances(inst)
     assert [o.instance_id for o in out] == [1, 2, 3, 4, 5]
     assert out[0].error is None and isinstance(out[0].superquadric, Superquadric)
@@ -76,10 +48,10 @@ def test_bad_clouds_reported_per_instance_others_fitted(model_dir):
     assert out[4].error.startswith("too_large")
 
 
-def test_full_pipeline_recovers_centre_in_world_frame(model_dir):
+def test_full_pipeline_recovers_centre_in_world_frame(tiny_models):
     # post-processing pulls even an untrained network's SQ onto the cloud; world-frame input
     objs, clouds, _, T_wc = _scene()
-    fitter = SceneFitter(FitterConfig(method="full", checkpoint_dir=str(model_dir)))
+    fitter = SceneFitter(FitterConfig(method="full", checkpoint_dir=str(tiny_models)))
     inst = [(k, pts @ T_wc[:3, :3].T + T_wc[:3, 3], T_wc[:3, 3]) for k, pts in clouds.items()]
     out = fitter.fit_instances(inst)
     for o in out:
@@ -95,7 +67,7 @@ def test_full_pipeline_recovers_centre_in_world_frame(model_dir):
         assert {"preprocess", "network", "icp", "refine"} <= set(o.timings_ms)
 
 
-def test_methods_and_missing_checkpoint(model_dir, tmp_path):
+def test_methods_and_missing_checkpoint(tiny_models, tmp_path):
     with pytest.raises(ConfigError):
         FitterConfig(method="bogus")
     with pytest.raises(MissingResourceError):
@@ -104,7 +76,7 @@ def test_methods_and_missing_checkpoint(model_dir, tmp_path):
     k, pts = next(iter(clouds.items()))
     for method in ("no_pre", "no_global", "no_local"):
         out = SceneFitter(
-            FitterConfig(method=method, checkpoint_dir=str(model_dir), refine_nfev=3)
+            FitterConfig(method=method, checkpoint_dir=str(tiny_models), refine_nfev=3)
         ).fit_instances([(k, pts, None)])
         assert out[0].error is None, (method, out[0].error)
 
@@ -121,7 +93,9 @@ def test_view_frame_points_z_at_cloud():
     assert np.allclose(c[:2], 0, atol=1e-9) and c[2] > 0
 
 
-def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(model_dir, monkeypatch):
+def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(
+    tiny_models, monkeypatch
+):
     from rgbsq.fitting import preprocess
 
     _, clouds, _, _ = _scene()
@@ -136,7 +110,7 @@ def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(model
 
     monkeypatch.setattr(preprocess, "remove_support_plane", recording)
     for cap in (1024, 0):
-        cfg = FitterConfig(method="no_post", checkpoint_dir=str(model_dir), max_raw_points=cap)
+        cfg = FitterConfig(method="no_post", checkpoint_dir=str(tiny_models), max_raw_points=cap)
         out = SceneFitter(cfg).fit_instances([(k, pts, None)])
         assert out[0].error is None and out[0].n_points == len(pts)  # the raw count is reported
     assert seen == [1024, len(pts)]
@@ -145,14 +119,14 @@ def test_dense_clouds_are_thinned_before_the_plane_fit_and_outlier_removal(model
             FitterConfig(max_raw_points=bad)
 
 
-def test_refining_instances_on_two_threads_gives_the_sequential_fits(model_dir):
+def test_refining_instances_on_two_threads_gives_the_sequential_fits(tiny_models):
     _, clouds, _, _ = _scene()
     bad = np.full((10, 3), np.nan)  # a bad cloud in the middle keeps its place and its error
     inst = [(k, p, None) for k, p in clouds.items()]
     inst.insert(1, (99, bad, None))
     fits = {}
     for workers in (1, 2):
-        cfg = FitterConfig(method="full", checkpoint_dir=str(model_dir), refine_workers=workers)
+        cfg = FitterConfig(method="full", checkpoint_dir=str(tiny_models), refine_workers=workers)
         fits[workers] = SceneFitter(cfg).fit_instances(inst)
     assert len(clouds) >= 2
     for one, two in zip(fits[1], fits[2], strict=True):
@@ -169,12 +143,12 @@ def test_refining_instances_on_two_threads_gives_the_sequential_fits(model_dir):
             FitterConfig(refine_workers=bad_workers)
 
 
-def test_refine_workers_run_instances_side_by_side_with_blas_on_one_thread(model_dir):
+def test_refine_workers_run_instances_side_by_side_with_blas_on_one_thread(tiny_models):
     import threading
 
     from threadpoolctl import threadpool_info
 
-    cfg = FitterConfig(method="no_post", checkpoint_dir=str(model_dir), refine_workers=2)
+    cfg = FitterConfig(method="no_post", checkpoint_dir=str(tiny_models), refine_workers=2)
     barrier = threading.Barrier(2, timeout=10.0)  # one after the other, it would break
     blas_threads = []
 
@@ -186,7 +160,7 @@ def test_refine_workers_run_instances_side_by_side_with_blas_on_one_thread(model
     assert blas_threads and set(blas_threads) == {1}
     order: list[int] = []
     SceneFitter(
-        FitterConfig(method="no_post", checkpoint_dir=str(model_dir), refine_workers=1)
+        FitterConfig(method="no_post", checkpoint_dir=str(tiny_models), refine_workers=1)
     )._for_each(order.append, 3)
     assert order == [0, 1, 2]
 
@@ -196,7 +170,7 @@ def _turn_z(deg: float) -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
-def test_second_look_turns_the_cloud_about_the_ray_and_its_guess_back(model_dir):
+def test_second_look_turns_the_cloud_about_the_ray_and_its_guess_back(tiny_models):
     # a stand-in network: far off on the cloud as seen, exact on the cloud turned by 60° about
     # the viewing ray (in that turned frame). Only a second look turned back by the same angle
     # (60° is no symmetry of the SQ, nor a turn among the hypotheses) starts the refinement at
@@ -232,7 +206,7 @@ def test_second_look_turns_the_cloud_about_the_ray_and_its_guess_back(model_dir)
     for deg in (0.0, 60.0):
         cfg = FitterConfig(
             method="full",
-            checkpoint_dir=str(model_dir),
+            checkpoint_dir=str(tiny_models),
             second_look_deg=deg,
             pca_starts=False,
             screen_iterations=1,

@@ -6,20 +6,10 @@ import torch
 
 from rgbsq.errors import ConfigError
 from rgbsq.fitting import dataset_synth as ds
-from rgbsq.fitting.network import NetConfig, SQNet
 from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
 from rgbsq.fitting.reuse import FitMemory, ReuseConfig, ViewCells, agreement, overlap
 
 torch.set_num_threads(1)
-TINY = NetConfig(
-    n_points=64,
-    k=8,
-    edge_channels=(8, 8, 8, 8),
-    global_channels=(8,),
-    emb_dim=16,
-    mlp=(16,),
-    dynamic_graph=False,
-)
 CAMERA = ds.look_at_pose(np.array([0.0, 0.0, 0.7]), np.zeros(3))
 #: box half-sizes [m] and centres (x, y): A and B side by side 5 mm apart, C and D far off
 BOXES = {
@@ -28,16 +18,6 @@ BOXES = {
     "C": ((0.03, 0.02, 0.025), (0.10, 0.07)),
     "D": ((0.02, 0.035, 0.03), (0.10, -0.08)),
 }
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("models")
-    torch.manual_seed(0)
-    torch.save(
-        {"model": SQNet(TINY).state_dict(), "net_config": TINY.to_dict()}, d / "sqnet_full.pt"
-    )
-    return d
 
 
 def _objects(moved: dict[str, tuple[float, float, float]] | None = None, drop=()):
@@ -67,11 +47,11 @@ def _view(moved=None, drop=(), noise=0.0, seed=0, camera=CAMERA):
     return inputs, order
 
 
-def _fitter(model_dir, **reuse):
+def _fitter(tiny_models, **reuse):
     return SceneFitter(
         FitterConfig(
             method="full",
-            checkpoint_dir=str(model_dir),
+            checkpoint_dir=str(tiny_models),
             threads=1,
             refine_workers=1,
             reuse=ReuseConfig(**reuse),
@@ -87,8 +67,8 @@ def _params(sq):
     return np.concatenate([sq.scales, sq.shapes, sq.rotation.ravel(), sq.translation])
 
 
-def test_an_unchanged_view_gets_the_same_fits_back(model_dir):
-    fitter = _fitter(model_dir)
+def test_an_unchanged_view_gets_the_same_fits_back(tiny_models):
+    fitter = _fitter(tiny_models)
     inputs, _ = _view()
     first = fitter.fit_instances(inputs)
     assert not any(f.reused for f in first)
@@ -99,13 +79,13 @@ def test_an_unchanged_view_gets_the_same_fits_back(model_dir):
         assert np.array_equal(_params(a.superquadric), _params(b.superquadric))
         assert b.quality == pytest.approx(a.quality)
     # nothing lost: a fitter without a memory fits that view to the same SQs
-    fresh = SceneFitter(FitterConfig(checkpoint_dir=str(model_dir), threads=1, refine_workers=1))
+    fresh = SceneFitter(FitterConfig(checkpoint_dir=str(tiny_models), threads=1, refine_workers=1))
     for a, b in zip(fresh.fit_instances(inputs), again, strict=True):
         np.testing.assert_allclose(_params(a.superquadric), _params(b.superquadric), atol=1e-9)
 
 
-def test_a_neighbour_taken_away_or_an_object_moved_is_refitted(model_dir):
-    fitter = _fitter(model_dir)
+def test_a_neighbour_taken_away_or_an_object_moved_is_refitted(tiny_models):
+    fitter = _fitter(tiny_models)
     fitter.fit_instances(_view()[0])
     inputs, order = _view(drop=("B",))  # B picked: A, beside it, is seen anew
     assert _reused(fitter.fit_instances(inputs), order) == {"A": False, "C": True, "D": True}
@@ -115,8 +95,8 @@ def test_a_neighbour_taken_away_or_an_object_moved_is_refitted(model_dir):
     assert _reused(fitter.fit_instances(inputs), order) == {"A": True, "C": False, "D": True}
 
 
-def test_sensor_noise_alone_keeps_the_fits_and_a_new_viewpoint_drops_them(model_dir):
-    fitter = _fitter(model_dir)
+def test_sensor_noise_alone_keeps_the_fits_and_a_new_viewpoint_drops_them(tiny_models):
+    fitter = _fitter(tiny_models)
     fitter.fit_instances(_view(noise=0.001, seed=1)[0])
     inputs, order = _view(noise=0.001, seed=2)  # the same scene, noise drawn again
     assert all(_reused(fitter.fit_instances(inputs), order).values())
@@ -125,15 +105,17 @@ def test_sensor_noise_alone_keeps_the_fits_and_a_new_viewpoint_drops_them(model_
     assert not any(_reused(fitter.fit_instances(inputs), order).values())
 
 
-def test_a_fit_serves_at_most_max_reuses_requests(model_dir):
-    fitter = _fitter(model_dir, max_reuses=2)
+def test_a_fit_serves_at_most_max_reuses_requests(tiny_models):
+    fitter = _fitter(tiny_models, max_reuses=2)
     inputs, _ = _view(drop=("A", "B"))
     flags = [all(f.reused for f in fitter.fit_instances(inputs)) for _ in range(5)]
     assert flags == [False, True, True, False, True]
 
 
-def test_without_a_reuse_config_every_request_is_fitted(model_dir):
-    fitter = SceneFitter(FitterConfig(checkpoint_dir=str(model_dir), threads=1, refine_workers=1))
+def test_without_a_reuse_config_every_request_is_fitted(tiny_models):
+    fitter = SceneFitter(
+        FitterConfig(checkpoint_dir=str(tiny_models), threads=1, refine_workers=1)
+    )
     inputs, _ = _view(drop=("A", "B"))
     fitter.fit_instances(inputs)
     assert not any(f.reused for f in fitter.fit_instances(inputs))

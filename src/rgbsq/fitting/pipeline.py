@@ -33,6 +33,10 @@ Pre-processing keeps every piece of a cloud after statistical outlier removal (a
 often splits an object in two; ``keep_largest_cluster`` restores the DBSCAN largest-cluster
 step of :func:`rgbsq.fitting.preprocess.preprocess_cloud`).
 
+With ``FitterConfig.reuse`` set (the fitting node's default; off everywhere else) the fitter is
+stateful: an instance whose view is unchanged since an earlier call fitted it gets that fit back
+and skips the network and the refinement (:mod:`rgbsq.fitting.reuse`); ``forget`` drops them.
+
 Methods: ``full``, ``no_pre``, ``no_post``, ``no_global``, ``no_local`` (ablation checkpoints),
 ``optim_only`` (no network: :func:`rgbsq.fitting.optim_fitter.fit_superquadric` alone).
 

@@ -388,8 +388,8 @@ class SceneFitter:
         raw: list[tuple[np.ndarray, np.ndarray]],
         context: list[np.ndarray],
         timings: list[dict[str, float]],
-    ) -> dict:
-        """{index into ``raw``: ReuseMatch} of the instances whose remembered fit still holds
+    ) -> dict[int, Superquadric]:
+        """{index into ``raw``: remembered SQ} of the instances whose fit still holds
         (:mod:`rgbsq.fitting.reuse`); empty without ``config.reuse``. Instances seen from
         different viewpoints in one request are all fitted (and the memory cleared)."""
         memory = self._memory
@@ -398,18 +398,15 @@ class SceneFitter:
         viewpoints = np.array([vp for _, vp in raw])
         if np.ptp(viewpoints, axis=0).max() > 1e-3:
             memory.clear()
-            memory.begin([], viewpoints[0])
-            for cloud, _ in raw:
-                memory.match(cloud)
             return {}
         memory.begin([c for c, _ in raw] + list(context), viewpoints[0])
         found = {}
         for k, (cloud, _) in enumerate(raw):
             t0 = time.perf_counter()
-            match = memory.match(cloud)
+            sq = memory.match(cloud)
             timings[k]["reuse_check"] = 1e3 * (time.perf_counter() - t0)
-            if match is not None:
-                found[k] = match
+            if sq is not None:
+                found[k] = sq
         return found
 
     def fit_instances(
@@ -483,7 +480,7 @@ class SceneFitter:
             if pos in results:  # the network failed on it
                 return
             if k in reused:
-                sq = reused[k].superquadric
+                sq = reused[k]
                 d = np.abs(sq.radial_distance(scene_pts[k]))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
                 results[pos] = InstanceFit(iid, sq, quality, n_raw, None, timings, reused=True)

@@ -212,17 +212,6 @@ class _Remembered:
     reuses: int = 0
 
 
-@dataclass(frozen=True)
-class ReuseMatch:
-    """A remembered fit handed back: ``superquadric`` (input frame), footprint ``overlap`` and
-    window ``agreement`` (shares), and ``reuses`` counting this one."""
-
-    superquadric: Superquadric
-    overlap: float
-    agreement: float
-    reuses: int
-
-
 class FitMemory:
     """Fits of the last request and the views they were made on (see the module docstring).
 
@@ -254,12 +243,12 @@ class FitMemory:
         self._depth = self._cells.depth_image(clouds)
         self._pending = []
 
-    def match(self, points: np.ndarray) -> ReuseMatch | None:
-        """The remembered fit of the object whose cloud is ``points`` (N, 3), if its view is
-        unchanged; None otherwise. Call once per instance, in the order of :meth:`remember`."""
+    def match(self, points: np.ndarray) -> Superquadric | None:
+        """The remembered SQ (input frame) of the object whose cloud is ``points`` (N, 3), if
+        its view is unchanged; None otherwise. Call once per instance, in the order of
+        :meth:`remember`."""
         cells, cfg = self._cells, self.config
         if cells is None or self._depth is None:
-            self._pending.append((np.zeros(0, dtype=np.int64), None))
             return None
         footprint = cells.footprint(points)
         best, best_overlap = None, 0.0
@@ -270,39 +259,47 @@ class FitMemory:
             share = overlap(inside, entry.footprint)
             if share > best_overlap:
                 best, best_overlap = entry, share
-        found = None
-        if best is not None and best_overlap >= cfg.min_overlap and best.reuses < cfg.max_reuses:
-            now = cells.image(self._depth)[best.crop]
-            share = agreement(best.depth, now, best.window, cfg.depth_tol_m)
-            if share >= cfg.min_agreement:
-                found = ReuseMatch(best.superquadric, best_overlap, share, best.reuses + 1)
-        self._pending.append((footprint, best if found is not None else None))
-        return found
+        if (
+            best is None
+            or best_overlap < cfg.min_overlap
+            or best.reuses >= cfg.max_reuses
+            or agreement(
+                best.depth, cells.image(self._depth)[best.crop], best.window, cfg.depth_tol_m
+            )
+            < cfg.min_agreement
+        ):
+            best = None
+        self._pending.append((footprint, best))
+        return None if best is None else best.superquadric
 
     def remember(self, superquadrics: Sequence[Superquadric | None]) -> None:
         """End the request: ``superquadrics`` (one per :meth:`match` call, None where the
-        instance was not fitted) replace what was remembered."""
+        instance was not fitted) replace what was remembered. Without a view (no :meth:`begin`
+        with points since the last :meth:`clear`) there is nothing to remember."""
+        cells, cfg = self._cells, self.config
+        if cells is None or self._depth is None:
+            self._entries, self._pending = [], []
+            return
         if len(superquadrics) != len(self._pending):
             raise ValueError(
                 f"remember() got {len(superquadrics)} SQs for {len(self._pending)} matches"
             )
-        entries, cells, cfg = [], self._cells, self.config
-        if cells is not None and self._depth is not None:
-            image = cells.image(self._depth)
-            for sq, (footprint, reused) in zip(superquadrics, self._pending, strict=True):
-                if sq is None or len(footprint) == 0:
-                    continue
-                if reused is not None:  # keep the view it was fitted on
-                    entries.append(replace(reused, reuses=reused.reuses + 1))
-                    continue
-                silhouette = cells.footprint(sq.mesh(cfg.silhouette_resolution)[0])
-                around = np.union1d(footprint, silhouette)
-                crop = cells.crop_of(around, cfg.margin_cells)
-                window = cells.mask(around, crop)
-                if cfg.margin_cells:
-                    size = 2 * cfg.margin_cells + 1
-                    window = ndimage.binary_dilation(window, np.ones((size, size), dtype=bool))
-                entries.append(
-                    _Remembered(sq, crop, cells.mask(footprint, crop), window, image[crop].copy())
-                )
+        entries = []
+        image = cells.image(self._depth)
+        for sq, (footprint, reused) in zip(superquadrics, self._pending, strict=True):
+            if sq is None or len(footprint) == 0:
+                continue
+            if reused is not None:  # keep the view it was fitted on
+                entries.append(replace(reused, reuses=reused.reuses + 1))
+                continue
+            silhouette = cells.footprint(sq.mesh(cfg.silhouette_resolution)[0])
+            around = np.union1d(footprint, silhouette)
+            crop = cells.crop_of(around, cfg.margin_cells)
+            window = cells.mask(around, crop)
+            if cfg.margin_cells:
+                size = 2 * cfg.margin_cells + 1
+                window = ndimage.binary_dilation(window, np.ones((size, size), dtype=bool))
+            entries.append(
+                _Remembered(sq, crop, cells.mask(footprint, crop), window, image[crop].copy())
+            )
         self._entries, self._pending = entries, []

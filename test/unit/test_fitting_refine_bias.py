@@ -14,7 +14,12 @@ from rgbsq.fitting.hypotheses import (
     network_hypotheses,
     relabellings,
 )
-from rgbsq.fitting.optim_fitter import _Problem, euclidean_residual, fit_superquadric
+from rgbsq.fitting.optim_fitter import (
+    _Occluders,
+    _Problem,
+    euclidean_residual,
+    fit_superquadric,
+)
 from rgbsq.fitting.preprocess import farthest_point_sample
 from rgbsq.metrics import sq_errors
 from rgbsq.sq import Superquadric
@@ -252,26 +257,76 @@ def test_batched_levenberg_marquardt_stops_converged_starts_early() -> None:
     assert np.allclose(c_early, prob.robust_cost(prob.residuals_batch(x, R0, x0)))
 
 
-def test_finite_difference_rows_sharing_point_logs_match_rows_evaluated_alone() -> None:
-    # partial problem (the Euclidean residual): rows 1-5 of each start change only scales and
-    # exponents and reuse their base row's point logs; every row must equal its own evaluation
-    rng = np.random.default_rng(4)
+def _partial_problem_with_occluders(seed: int) -> tuple[_Problem, np.ndarray, np.ndarray]:
+    """A partial problem whose camera-facing grid is partly hidden behind a plate of occluder
+    points, and two starts (11,) near the true SQ, with their rotations (2, 3, 3)."""
+    rng = np.random.default_rng(seed)
     gt = Superquadric(
         (0.05, 0.03, 0.02),
         (0.4, 0.9),
-        Rotation.random(random_state=4).as_matrix(),
+        Rotation.random(random_state=seed).as_matrix(),
         (0.01, 0.0, 0.6),
     )
     prob = _Problem(gt.sample_surface(300, rng=rng), np.zeros(3), True, 0.002)
     prob.scale_bounds = (1e-3, 1.0)
+    u, v = np.meshgrid(np.linspace(0.0, 0.04, 15), np.linspace(-0.03, 0.03, 20))
+    plate = np.stack([u.ravel(), v.ravel(), np.full(u.size, 0.5)], axis=1)
+    prob.occ = _Occluders(plate, prob.view, gt.translation, 0.003)
     x0 = np.r_[np.log(gt.scales), gt.shapes, 0.0, 0.0, 0.0, gt.translation]
     starts = np.stack([x0, x0 + 0.01 * rng.normal(size=11)])
+    return prob, starts, np.repeat(gt.rotation[None], 2, axis=0)
+
+
+def test_finite_difference_rows_match_rows_evaluated_alone_with_their_base_rows_search() -> None:
+    # every row of a finite-difference batch (shared point logs, shared SQ grids, the base
+    # row's neighbours and occlusion) equals that row evaluated alone with the same search
+    prob, starts, R_starts = _partial_problem_with_occluders(5)
     P = starts.shape[1]
     xs = (starts[:, None, :] + 1e-6 * np.vstack([np.zeros((1, P)), np.eye(P)])).reshape(-1, P)
-    R0 = np.repeat(gt.rotation[None], len(xs), axis=0)
+    R0 = np.repeat(R_starts, P + 1, axis=0)
     base = np.repeat(np.arange(2) * (P + 1), P + 1)
-    batched = prob.residuals_batch(xs, R0, xs, base=base)
-    n_obs = len(prob.pts)  # the coverage part reuses neighbours by design: compare the rest
+    batched, (nn, occluded) = prob.residuals_batch(xs, R0, xs, base=base, return_search=True)
+    assert nn.shape == occluded.shape == (2, prob.grid.size)
+    assert 0 < occluded.sum() < occluded.size  # the plate hides part of the grid, not all
     for i in range(len(xs)):
-        alone = prob.residuals_batch(xs[i : i + 1], R0[i : i + 1], xs[i : i + 1])[0]
-        assert np.array_equal(batched[i, :n_obs], alone[:n_obs]), i
+        k = base[i] // (P + 1)
+        search = (nn[k : k + 1], occluded[k : k + 1])
+        alone = prob.residuals_batch(xs[i : i + 1], R0[i : i + 1], xs[i : i + 1], search=search)
+        assert np.array_equal(batched[i], alone[0]), i
+    fresh = prob.residuals_batch(xs[:: P + 1], R_starts, xs[:: P + 1])
+    assert np.array_equal(fresh, batched[:: P + 1])  # a base row's own search is the fresh one
+
+
+def test_batched_levenberg_marquardt_passes_on_the_search_of_each_start_where_it_stands() -> None:
+    # solve_batch hands each Jacobian the search of the step that brought the start where it
+    # is (or of the previous Jacobian when the step was rejected): it must equal a fresh search
+    # there, and the iterates must be those of a solver that always searches afresh
+    prob, starts, R0 = _partial_problem_with_occluders(5)
+    # 10 cm off: early steps overshoot and are rejected, with other neighbours than the start's
+    starts = starts[0] + 0.1 * np.random.default_rng(0).normal(size=starts.shape)
+    plain = prob.residuals_batch
+    checked, accepted = [0], []
+
+    def checking(x, R, prior, base=None, search=None, return_search=False):
+        out = plain(x, R, prior, base=base, search=search, return_search=return_search)
+        if search is not None:
+            rows = np.flatnonzero(base == np.arange(len(x)))
+            _, (nn, occluded) = plain(x[rows], R[rows], prior[rows], return_search=True)
+            assert np.array_equal(search[0], nn) and np.array_equal(search[1], occluded)
+            checked[0] += 1
+        elif base is None:
+            accepted.append(prob.robust_cost(out[0]))
+        return out
+
+    prob.residuals_batch = checking
+    c_start = prob.robust_cost(plain(starts, R0, starts))
+    x_passed, c_passed, _ = prob.solve_batch(starts.copy(), R0, starts, 12)
+    assert checked[0] == 11  # every Jacobian after the first
+    trials = np.array(accepted)
+    best_before = np.minimum.accumulate(np.vstack([c_start, trials]), axis=0)[:-1]
+    assert np.any(trials >= best_before)  # some steps were rejected: their search is not kept
+
+    prob.residuals_batch = lambda *a, search=None, **k: plain(*a, **k)  # always search afresh
+    x_fresh, c_fresh, _ = prob.solve_batch(starts.copy(), R0, starts, 12)
+    assert np.array_equal(x_passed, x_fresh) and np.array_equal(c_passed, c_fresh)
+    assert np.all(c_passed < c_start)

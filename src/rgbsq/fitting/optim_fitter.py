@@ -27,7 +27,8 @@ Objective (points normalised to unit extent around their centroid, undone afterw
 Parameters: ``[log a1, log a2, log a3, ε1, ε2, rotvec (3) about the start rotation, t (3)]`` with
 bounds (scales 2 mm – 0.6 m, ε ∈ [0.1, 2]), solved by scipy ``least_squares`` (TRF, soft_l1) or,
 for many starts at once, by a vectorised Levenberg–Marquardt (:meth:`_Problem.solve_batch`).
-Finite-difference Jacobians reuse the base point's nearest neighbours and occlusion mask.
+Finite-difference Jacobians reuse the base point's nearest neighbours and occlusion mask, and
+the batched LM takes the base point's own from the step that reached it (no search is repeated).
 
 Initialisation: PCA of the cloud. For partial clouds the camera sees the front only, so start
 frames have one axis along the viewing ray and the centre is put *behind* the visible surface by
@@ -100,9 +101,13 @@ def euclidean_residual(
     lf = np.logaddexp((e2 / e1) * lxy, lz)
     d_r = r * -np.expm1(-0.5 * e1 * lf)
     common = (e2 / e1 - 1.0) * lxy
-    lg = np.stack([common + lx - lax[..., 0], common + ly - lax[..., 1], lz - lax[..., 2]], -1)
-    m = lg.max(axis=-1)
-    log_gnorm = m + 0.5 * np.log(np.sum(np.exp(2.0 * (lg - m[..., None])), axis=-1))
+    # log |∇F| by a three-term log-sum-exp, written out (a reduction over a trailing axis of
+    # length 3 is several times slower in numpy than elementwise ops on the components)
+    g0, g1, g2 = common + lx - lax[..., 0], common + ly - lax[..., 1], lz - lax[..., 2]
+    m = np.maximum(np.maximum(g0, g1), g2)
+    log_gnorm = m + 0.5 * np.log(
+        np.exp(2.0 * (g0 - m)) + np.exp(2.0 * (g1 - m)) + np.exp(2.0 * (g2 - m))
+    )
     cos = np.exp(lf - log_gnorm - np.log(np.maximum(r, 1e-12)))
     return d_r * np.minimum(cos, 1.0)
 
@@ -214,53 +219,74 @@ class _Problem:
         R0: np.ndarray,
         x_prior: np.ndarray,
         base: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """x (B, 11) -> residuals (B, M).
+        search: tuple[np.ndarray, np.ndarray | None] | None = None,
+        return_search: bool = False,
+    ):
+        """x (B, 11) -> residuals (B, M); with ``return_search`` also the search (see below).
 
         base (B,) int: row ``i`` reuses the coverage neighbours (nearest cloud point of each
-        grid sample) and the occlusion mask found for row ``base[i]`` (rows with
-        ``base[i] == i`` search afresh). For finite-difference rows this is exact almost
-        everywhere (the nearest point does not change under a 1e-6 step) and skips the
-        KD-tree searches that dominate the cost.
+        grid sample) and the occlusion mask found for row ``base[i]``; rows with
+        ``base[i] == i`` search afresh, and every ``base[i]`` must be such a row. For
+        finite-difference rows this is exact almost everywhere (the nearest point does not
+        change under a 1e-6 step) and skips the KD-tree searches that dominate the cost. Rows
+        that differ from their base row only in the pose share its SQ grid; rows that differ
+        only in scales or exponents share its point logs.
+
+        search: ``(nn (F, K) int, occluded (F, K) bool or None)`` of the F rows that would
+        search afresh (all rows when ``base`` is None), as returned by an earlier call at the
+        same parameters: the searches are skipped (:meth:`solve_batch` passes on the search
+        of the step it accepted).
         """
         scales, shapes, R, t = self.unpack(x, R0)
-        sc, sh = scales[:, None, :], shapes[:, None, :]
         B = len(x)
+        rows = np.arange(B)
+        fresh = rows if base is None else np.flatnonzero(base == rows)
+
+        def share(same: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Rows to compute (U,), and the position (B,) of each row's value among them."""
+            own = rows if base is None else np.where(same, base, rows)
+            todo = np.flatnonzero(own == rows)
+            pos = np.empty(B, dtype=np.int64)
+            pos[todo] = np.arange(len(todo))
+            return todo, pos[own]
+
+        same_pose = same_shape = np.zeros(B, dtype=bool)
+        if base is not None:
+            same_pose = np.all(x[:, 5:] == x[base, 5:], axis=1)
+            if np.ndim(R0) == 3:
+                same_pose &= np.all(R0 == R0[base], axis=(1, 2))
+            same_shape = np.all(x[:, :5] == x[base, :5], axis=1)
         if EUCLIDEAN_CORRECTION and self.partial:
-            # rows that move no point (only scales / exponents differ from their base row)
-            # share the base row's point logs: computed once per distinct pose
-            own = np.arange(B)
-            if base is not None:
-                same = np.all(x[:, 5:] == x[base, 5:], axis=1)
-                if np.ndim(R0) == 3:
-                    same &= np.all(R0 == R0[base], axis=(1, 2))
-                own = np.where(same, base, own)
-            poses, idx = np.unique(own, return_inverse=True)
+            poses, idx = share(same_pose)  # point logs: computed once per distinct pose
             local = np.matmul(self.pts[None, :, :] - t[poses, None, :], R[poses])
             lax, r = point_logs(local)
+            sc, sh = scales[:, None, :], shapes[:, None, :]
             r_obs = euclidean_residual(None, sc, sh, logs=(lax[idx], r[idx]))
         else:
             local = np.matmul(self.pts[None, :, :] - t[:, None, :], R)
-            r_obs = radial_distance(local, sc, sh)
-        grid_local, grid_n = self.grid.points_and_normals(scales, shapes)  # (B, K, 3) each
+            r_obs = radial_distance(local, scales[:, None, :], shapes[:, None, :])
+        sizes, idx = share(same_shape)  # SQ grid: computed once per distinct scales and shapes
+        grid_local, grid_n = self.grid.points_and_normals(scales[sizes], shapes[sizes])
+        grid_local, grid_n = grid_local[idx], grid_n[idx]  # (B, K, 3) each
         grid = np.matmul(grid_local, R.transpose(0, 2, 1)) + t[:, None, :]
         K = grid.shape[1]
-        fresh = np.arange(B) if base is None else np.flatnonzero(base == np.arange(B))
-        d_f, j_f = self.tree.query(grid[fresh].reshape(-1, 3), k=1)
-        occluded = None
-        if self.partial and self.view is not None and self.occ is not None:
-            occluded = np.zeros((B, K), dtype=bool)
-            occluded[fresh] = self.occ.hidden(grid[fresh])
-        if base is None:
-            d_cov = d_f.reshape(B, K)
+        occlusion = self.partial and self.view is not None and self.occ is not None
+        if search is None:
+            nn_f = self.tree.query(grid[fresh].reshape(-1, 3), k=1)[1].reshape(len(fresh), K)
+            occ_f = self.occ.hidden(grid[fresh]) if occlusion else None
         else:
-            nn = np.empty((B, K), dtype=np.int64)
-            nn[fresh] = j_f.reshape(len(fresh), K)
+            nn_f, occ_f = search
+        nn = np.empty((B, K), dtype=np.int64)
+        nn[fresh] = nn_f
+        occluded = None
+        if occlusion:
+            occluded = np.zeros((B, K), dtype=bool)
+            occluded[fresh] = occ_f
+        if base is not None:
             nn = nn[base]
-            diff = grid - self.pts[nn]
-            d_cov = np.sqrt(np.einsum("bki,bki->bk", diff, diff))
-            if occluded is not None:
-                occluded = occluded[base]
+            occluded = None if occluded is None else occluded[base]
+        diff = grid - self.pts[nn]
+        d_cov = np.sqrt(np.einsum("bki,bki->bk", diff, diff))
         if self.partial and self.view is not None:
             normals = np.matmul(grid_n, R.transpose(0, 2, 1))
             to_cam = self.view - grid
@@ -280,7 +306,8 @@ class _Problem:
             w = 1.0
         r_cov = self.coverage_w * np.sqrt(self.n / K) * w * d_cov
         r_prior = self.prior_w * np.sqrt(self.n) * (x[:, :5] - x_prior[..., :5])
-        return np.concatenate([r_obs, r_cov, r_prior], axis=1)
+        res = np.concatenate([r_obs, r_cov, r_prior], axis=1)
+        return (res, (nn_f, occ_f)) if return_search else res
 
     def residuals(self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray) -> np.ndarray:
         return self.residuals_batch(x[None, :], R0, x_prior)[0]
@@ -333,6 +360,10 @@ class _Problem:
         active = np.arange(H)
         n_evals = 0
         eye = np.vstack([np.zeros((1, P)), np.eye(P)])  # row 0: the point itself
+        # each start's coverage search at its current x (from the step that got it there):
+        # the next Jacobian's base row is that x, so it need not search again
+        nn_at_x: np.ndarray | None = None
+        occ_at_x: np.ndarray | None = None
         for it in range(n_iter):
             if not len(active):
                 break
@@ -344,7 +375,19 @@ class _Problem:
             h = 1e-6 * np.maximum(1.0, np.abs(xa))
             step = np.where(xa + h > hi, -h, h)
             xs = (xa[:, None, :] + step[:, None, :] * eye).reshape(-1, P)
-            rj = self.residuals_batch(xs, R_rep, p_rep, base=base).reshape(A_, P + 1, -1)
+            known = None
+            if nn_at_x is not None:
+                known = (nn_at_x[active], None if occ_at_x is None else occ_at_x[active])
+            rj, (nn_x, occ_x) = self.residuals_batch(
+                xs, R_rep, p_rep, base=base, search=known, return_search=True
+            )
+            rj = rj.reshape(A_, P + 1, -1)
+            if nn_at_x is None:
+                nn_at_x = np.empty((H, *nn_x.shape[1:]), dtype=np.int64)
+                occ_at_x = None if occ_x is None else np.empty(nn_at_x.shape, dtype=bool)
+            nn_at_x[active] = nn_x
+            if occ_at_x is not None:
+                occ_at_x[active] = occ_x
             n_evals += A_ * (P + 2)
             r = rj[:, 0]
             if it == 0:
@@ -357,10 +400,16 @@ class _Problem:
             A = A + damp[:, :, None] * np.eye(P)
             delta = -np.linalg.solve(A, g[:, :, None])[:, :, 0]
             x_new = np.clip(xa + delta, lo + 1e-9, hi - 1e-9)
-            c_new = self.robust_cost(self.residuals_batch(x_new, R0[active], x_prior[active]))
+            r_new, (nn_new, occ_new) = self.residuals_batch(
+                x_new, R0[active], x_prior[active], return_search=True
+            )
+            c_new = self.robust_cost(r_new)
             c_old = cost[active]
             ok = c_new < c_old
             x[active[ok]], cost[active[ok]] = x_new[ok], c_new[ok]
+            nn_at_x[active[ok]] = nn_new[ok]
+            if occ_at_x is not None:
+                occ_at_x[active[ok]] = occ_new[ok]
             lam[active] = np.where(ok, lam[active] * 0.3, lam[active] * 10.0)
             if rtol > 0:
                 done = ok & (c_old - c_new <= rtol * c_old)

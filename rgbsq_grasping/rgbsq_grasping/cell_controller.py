@@ -75,6 +75,7 @@ from rgbsq.robot import ur5e
 from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
 from rgbsq.sim.config import CellConfig
 from rgbsq_grasping.action_client import RaceFreeActionClient
+from rgbsq_grasping.joint_state_listener import JointStateListener
 from rgbsq_msgs.action import FollowJointTrajectory, ParallelGripperCommand
 from rgbsq_msgs.srv import GetObjectPoses, PlanGrasp, ResetScene
 
@@ -347,9 +348,8 @@ class CellController(Node):
         self._lock = threading.Lock()
         self._joints: tuple[float, np.ndarray, float] | None = None  # (stamp, q, knuckle)
         self._image: tuple[float, np.ndarray] | None = None
-        self.create_subscription(
-            JointState, "/joint_states", self._on_joints, 10, callback_group=group
-        )
+        # (its own node and executor: see joint_state_listener)
+        self._joint_listener = JointStateListener(self, self._on_joints)
         if p("snapshot_dir"):
             self.create_subscription(
                 Image,
@@ -1233,6 +1233,7 @@ class CellController(Node):
         if self._worker is not None:
             self._worker.join(timeout=5.0)
         self._view_pool.shutdown(wait=False, cancel_futures=True)
+        self._joint_listener.destroy()
         super().destroy_node()
 
 

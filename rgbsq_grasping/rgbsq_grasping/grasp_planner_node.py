@@ -44,6 +44,7 @@ from rgbsq.rosconv import (
 )
 from rgbsq.rosconv.markers import grasp_markers
 from rgbsq.sim.config import CellConfig
+from rgbsq_grasping.joint_state_listener import JointStateListener
 from rgbsq_grasping.service_calls import ServiceCallError, call_service
 from rgbsq_msgs.msg import GraspArray, GraspCandidate, StageTiming
 from rgbsq_msgs.srv import DetectInstances, FitSuperquadrics, PlanGrasp
@@ -304,19 +305,19 @@ class GraspPlannerNode(Node):
         self._fit = self.create_client(
             FitSuperquadrics, "fit_superquadrics", callback_group=clients
         )
-        self.create_subscription(
-            JointState,
-            "/joint_states",
-            self._on_joint_states,
-            10,
-            callback_group=MutuallyExclusiveCallbackGroup(),
-        )
+        # on a node and executor of its own: see joint_state_listener for the measured cost of a
+        # 50 Hz subscription on this node's multi-threaded executor
+        self._joint_listener = JointStateListener(self, self._on_joint_states)
         self._grasp_pub = self.create_publisher(GraspArray, "grasp_candidates", 2)
         self._marker_pub = self.create_publisher(MarkerArray, "grasp_markers", 2)
         self.create_service(
             PlanGrasp, "plan_grasp", self._on_plan, callback_group=MutuallyExclusiveCallbackGroup()
         )
         self.get_logger().info(f"ready (planner={kind})")
+
+    def destroy_node(self) -> None:
+        self._joint_listener.destroy()
+        super().destroy_node()
 
     def _on_joint_states(self, msg: JointState) -> None:
         names = list(msg.name)

@@ -423,7 +423,9 @@ class CellController(Node):
             limit = deadline
             if last_progress is not None and last_progress() is not None:
                 limit = max(deadline, last_progress() + self.p("action_margin_s"))
-            if self._stop.is_set() or time.monotonic() > limit:
+            if self._stop.is_set():
+                raise Unavailable(f"{what}: stopped while waiting (the run is ending)")
+            if time.monotonic() > limit:
                 raise Unavailable(f"{what}: no answer within {timeout_s:.1f} s")
         if future.exception() is not None:
             raise Unavailable(f"{what} failed: {future.exception()}")
@@ -498,7 +500,9 @@ class CellController(Node):
             )
             if fresh:
                 return js[1].copy(), js[2]
-            if self._stop.is_set() or time.monotonic() > deadline:
+            if self._stop.is_set():
+                raise Unavailable("stopped while waiting for /joint_states (the run is ending)")
+            if time.monotonic() > deadline:
                 raise Unavailable("no fresh /joint_states (is the bridge or driver running?)")
             time.sleep(0.05)
 

@@ -311,6 +311,10 @@ def test_sigint_mid_run_ends_the_run_with_a_summary_and_no_traceback(node_graph,
     summary = [r for r in _lines(log) if r.get("summary")]
     assert len(summary) == 1, tail
     assert summary[0]["stop_reason"] == "stopped: shutdown requested", summary
+    # a wait the stop cut short says so (not "no answer within ..." of a server that is fine)
+    interrupted = [r for r in _records(log) if r["outcome"] == "error"]
+    assert all("stopped while waiting" in r["reason"] for r in interrupted), interrupted
+    assert "no answer within" not in tail and "no fresh /joint_states" not in tail, tail
 
 
 def test_the_carried_object_bounds_the_grasped_sq_and_the_column_below_it():

@@ -93,11 +93,12 @@ def test_projection_of_camera_axis():
     assert np.all(np.isnan(uv[1]))  # behind the camera
 
 
-def test_scene_share_follows_the_object_counts():
+def test_scene_share_follows_the_squared_object_counts():
     from rgbsq.evaluation.harness import scene_share
 
-    assert scene_share(300.0, [15, 10, 5]) == pytest.approx(150.0)
-    assert scene_share(300.0, [5, 10, 15]) == pytest.approx(50.0)
+    assert scene_share(350.0, [15, 10, 5]) == pytest.approx(350.0 * 225 / 350)
+    assert scene_share(350.0, [5, 10, 15]) == pytest.approx(350.0 * 25 / 350)
+    assert scene_share(200.0, [10, 10]) == pytest.approx(100.0)
     assert scene_share(100.0, [8]) == pytest.approx(100.0)
     assert scene_share(-5.0, [8, 8]) == 0.0
 

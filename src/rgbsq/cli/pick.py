@@ -29,7 +29,13 @@ def _add_options(p: argparse.ArgumentParser, scenes: int) -> None:
         help="graph: the full node graph; oracle: plan on the true SQs (labelled); "
         "auto: graph when all its nodes are installed",
     )
-    p.add_argument("--time-budget-s", type=float, default=1100.0, help="wall time for all scenes")
+    p.add_argument(
+        "--time-budget-s",
+        type=float,
+        default=1100.0,
+        help="wall time for all scenes (shared by squared object count; time a scene leaves "
+        "goes to the later ones)",
+    )
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
     p.add_argument(
         "--max-pushes", type=int, default=3,

@@ -43,7 +43,7 @@ class EvalOptions:
     depth_noise: ideal | tof | mono; masks: geometric | ground_truth | sam2; planner: sq | obb |
     centroid; mode: graph | oracle | auto (graph when all its nodes are installed);
     time_budget_s: wall time for all scenes (each scene gets a share of what is left in
-    proportion to its object count, :func:`scene_share`);
+    proportion to its squared object count, :func:`scene_share`);
     max_attempts: picks per scene; max_pushes: the controller's max_pushes_in_a_row (pushes
     when no grasp is left; 0 = never); snapshot: save the camera image of each round;
     node_parameters: ``(executable, name, value)`` overrides of ``params/<executable>.yaml``
@@ -200,12 +200,22 @@ def scene_plan(opts: EvalOptions) -> list[tuple[int, int]]:
     return [(opts.seed + k, int(n)) for k, n in enumerate(counts)]
 
 
+SHARE_EXPONENT = 2.0  # a scene's wall time grows about like (object count) ** this
+
+
 def scene_share(left_s: float, objects_left: list[int]) -> float:
     """Wall time [s] for the next scene: what is left of the budget, split in proportion to the
-    object counts of the scenes still to run (``objects_left[0]`` is the next one), so that a
-    15-object scene gets more time than an 8-object one."""
-    total = sum(max(1, n) for n in objects_left)
-    return max(0.0, left_s) * max(1, objects_left[0]) / total
+    squared object counts of the scenes still to run (``objects_left[0]`` is the next one).
+
+    Squared: a scene of more objects takes more rounds, and each round is slower (more objects
+    to fit and plan around, more bodies in the physics). Fitting ``wall ~ n ** b`` to the
+    scenes that cleared their bin in four default runs of ``eval pick`` (2-core machine,
+    2026-12-20/21) gave b = 1.6, 1.7, 1.9 and 2.0; in proportion to n, the 14-object scene ran
+    out of its share with objects left while the 8-object ones used a third of theirs. Time a
+    scene leaves unused goes to the later ones.
+    """
+    weights = [max(1, n) ** SHARE_EXPONENT for n in objects_left]
+    return max(0.0, left_s) * weights[0] / sum(weights)
 
 
 def run_evaluation(

@@ -36,6 +36,7 @@ from rgbsq.rosconv import matrix_to_pose, numpy_to_image, superquadric_to_msg
 from rgbsq.sim.config import CellConfig
 from rgbsq_msgs.action import FollowJointTrajectory, ParallelGripperCommand
 from rgbsq_msgs.srv import GetObjectPoses, ResetScene
+from rgbsq_sim_bridge.periodic import PeriodicThread
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -166,8 +167,6 @@ class PyBulletBridge(Node):
         )
         self.get_logger().info(f"scene seed={scene.seed}: {len(scene.instances)} objects")
 
-        sensors = MutuallyExclusiveCallbackGroup()
-        states = MutuallyExclusiveCallbackGroup()
         actions = ReentrantCallbackGroup()
         services = MutuallyExclusiveCallbackGroup()
         qos = qos_profile_sensor_data
@@ -177,12 +176,17 @@ class PyBulletBridge(Node):
         self._depth_info_pub = self.create_publisher(CameraInfo, "camera/depth/camera_info", qos)
         self._seg_pub = self.create_publisher(Image, "sim/ground_truth/instance_mask", qos)
         self._joint_pub = self.create_publisher(JointState, "/joint_states", 10)
-        self.create_timer(
-            1.0 / p("camera_rate_hz").value, self._publish_camera, callback_group=sensors
-        )
-        self.create_timer(
-            1.0 / p("joint_state_rate_hz").value, self._publish_joint_states, callback_group=states
-        )
+        # threads, not executor timers: see periodic.py for what the timers cost the physics
+        self._streams = [
+            PeriodicThread(
+                "camera", 1.0 / p("camera_rate_hz").value, self._survive(self._publish_camera)
+            ),
+            PeriodicThread(
+                "joint_states",
+                1.0 / p("joint_state_rate_hz").value,
+                self._survive(self._publish_joint_states),
+            ),
+        ]
         self._trajectory_server = ActionServer(
             self,
             FollowJointTrajectory,
@@ -210,6 +214,21 @@ class PyBulletBridge(Node):
         self.get_logger().info("ready")
 
     # -- sensors -------------------------------------------------------------------------------
+    def _survive(self, publish):
+        """``publish`` for a stream's thread: a failure is logged and the stream goes on; once
+        ROS is shut down (Ctrl-C before destroy_node stops the streams) it is silent."""
+
+        def tick() -> None:
+            try:
+                publish()
+            except Exception as error:
+                if self.context.ok():
+                    self.get_logger().error(
+                        f"{publish.__name__} failed: {error}", throttle_duration_sec=5.0
+                    )
+
+        return tick
+
     def _header(self, frame: str) -> Header:
         return Header(stamp=self.get_clock().now().to_msg(), frame_id=frame)
 
@@ -404,6 +423,8 @@ class PyBulletBridge(Node):
         return response
 
     def destroy_node(self) -> None:
+        for stream in self._streams:
+            stream.stop()
         self.session.close()
         super().destroy_node()
 

@@ -159,6 +159,8 @@ def test_camera_images_are_stamped_when_the_scene_is_captured_not_when_published
         parameter_overrides=[Parameter("initial_object_count", value=0)],
     )
     try:
+        for stream in node._streams:  # the camera's own thread would capture beside this test
+            stream.stop()
         captured_at, published = [], []
         capture = node.session.capture
 

@@ -209,10 +209,10 @@ def scene_share(left_s: float, objects_left: list[int]) -> float:
 
     Squared: a scene of more objects takes more rounds, and each round is slower (more objects
     to fit and plan around, more bodies in the physics). Fitting ``wall ~ n ** b`` to the
-    scenes that cleared their bin in four default runs of ``eval pick`` (2-core machine,
-    2026-12-20/21) gave b = 1.6, 1.7, 1.9 and 2.0; in proportion to n, the 14-object scene ran
-    out of its share with objects left while the 8-object ones used a third of theirs. Time a
-    scene leaves unused goes to the later ones.
+    scenes that cleared their bin in four runs of ``eval pick`` on its default scenes (2-core
+    machine, 2026-12-20/21) gave b = 1.6, 1.7, 1.9 and 2.0; in proportion to n, the 14- and
+    12-object scenes ran out of their shares with objects left while the 8-object ones used a
+    fifth to a half of theirs. Time a scene leaves unused goes to the later ones.
     """
     weights = [max(1, n) ** SHARE_EXPONENT for n in objects_left]
     return max(0.0, left_s) * weights[0] / sum(weights)

@@ -305,7 +305,7 @@ def test_batched_levenberg_marquardt_passes_on_the_search_of_each_start_where_it
     # 10 cm off: early steps overshoot and are rejected, with other neighbours than the start's
     starts = starts[0] + 0.1 * np.random.default_rng(0).normal(size=starts.shape)
     plain = prob.residuals_batch
-    checked, accepted = [0], []
+    checked, trial_costs = [0], []
 
     def checking(x, R, prior, base=None, search=None, return_search=False):
         out = plain(x, R, prior, base=base, search=search, return_search=return_search)
@@ -315,14 +315,14 @@ def test_batched_levenberg_marquardt_passes_on_the_search_of_each_start_where_it
             assert np.array_equal(search[0], nn) and np.array_equal(search[1], occluded)
             checked[0] += 1
         elif base is None:
-            accepted.append(prob.robust_cost(out[0]))
+            trial_costs.append(prob.robust_cost(out[0]))  # a trial step (base None)
         return out
 
     prob.residuals_batch = checking
     c_start = prob.robust_cost(plain(starts, R0, starts))
     x_passed, c_passed, _ = prob.solve_batch(starts.copy(), R0, starts, 12)
     assert checked[0] == 11  # every Jacobian after the first
-    trials = np.array(accepted)
+    trials = np.array(trial_costs)
     best_before = np.minimum.accumulate(np.vstack([c_start, trials]), axis=0)[:-1]
     assert np.any(trials >= best_before)  # some steps were rejected: their search is not kept
 

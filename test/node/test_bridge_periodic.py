@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import threading
 import time
 
@@ -27,18 +26,22 @@ def test_calls_at_its_period_until_stopped():
 
 
 def test_an_overrunning_call_delays_the_next_without_a_burst():
+    # the first call takes 15 periods; a schedule that caught up would then fire ~15 calls at
+    # once, this one goes on at its period from where the slow call ended
     calls: list[float] = []
+    ended: list[float] = []
 
-    def slow() -> None:
+    def first_slow() -> None:
         calls.append(time.monotonic())
-        time.sleep(0.05)
+        if len(calls) == 1:
+            time.sleep(0.3)
+            ended.append(time.monotonic())
 
-    stream = PeriodicThread("test_slow", 0.01, slow)
+    stream = PeriodicThread("test_slow", 0.02, first_slow)
     time.sleep(0.5)
     stream.stop()
-    gaps = [b - a for a, b in itertools.pairwise(calls)]
-    assert len(calls) <= 11, len(calls)  # at most one call per 50 ms of work, no catching up
-    assert min(gaps) >= 0.045, gaps
+    soon_after = [t for t in calls[1:] if t < ended[0] + 0.05]
+    assert 1 <= len(soon_after) <= 4, [round(t - ended[0], 3) for t in calls[1:]]
 
 
 def test_runs_on_its_named_thread_and_refuses_a_bad_period():

@@ -382,12 +382,8 @@ class _Problem:
                 xs, R_rep, p_rep, base=base, search=known, return_search=True
             )
             rj = rj.reshape(A_, P + 1, -1)
-            if nn_at_x is None:
-                nn_at_x = np.empty((H, *nn_x.shape[1:]), dtype=np.int64)
-                occ_at_x = None if occ_x is None else np.empty(nn_at_x.shape, dtype=bool)
-            nn_at_x[active] = nn_x
-            if occ_at_x is not None:
-                occ_at_x[active] = occ_x
+            if nn_at_x is None:  # first iteration, every start active: searched afresh
+                nn_at_x, occ_at_x = nn_x, occ_x
             n_evals += A_ * (P + 2)
             r = rj[:, 0]
             if it == 0:

@@ -3,6 +3,7 @@ calibration in CameraInfo, size mismatches, missing sources, and the sim relay."
 
 from __future__ import annotations
 
+import itertools
 import threading
 from pathlib import Path
 
@@ -25,7 +26,8 @@ IMAGE_TOPIC = "camera/color/image_raw"
 INFO_TOPIC = "camera/color/camera_info"
 W, H = 64, 48
 RED = (10, 90, 170, 250)  # the red channel tells the frames apart
-LOOP_RATE_HZ = 5.0  # slow enough that timer jitter stays well under half a period
+LOOP_RATE_HZ = 5.0
+LOOP_TOLERANCE_PERIODS = 1.5
 
 
 class Collector:
@@ -109,17 +111,23 @@ def _assert_loops_in_order(msgs: list, order: list[int], n_frames: int, rate_hz:
     """Each received frame follows the one before in name order, looping after ``n_frames``.
 
     Sensor-data QoS is best effort, so a message may be lost on the way (seen in CI: two
-    frames lost during discovery). The timer publishes on a grid of 1 / ``rate_hz``, so the
-    stamps tell how many frames were published between two received ones; the frame index
-    must have moved on by exactly that many.
+    frames lost during discovery), and the timer's callbacks run late when the machine is
+    busy (seen in a fresh-clone CI run: two frames 0.1 s apart at 5 Hz, after a late one).
+    Each step of the frame index (a lost message makes it larger) is taken as the number of
+    frames published between two received ones, adding whole loops where the stamps say so;
+    every step must be at least 1 (no frame repeated), and the steps summed from the first
+    message must match the time since it within ``LOOP_TOLERANCE_PERIODS`` (jitter, or a
+    missed timer tick); frames out of order drift by more.
     """
     stamps = np.array([stamp_to_seconds(m.header.stamp) for m in msgs])
-    published_between = np.rint(np.diff(stamps) * rate_hz).astype(int)
-    assert np.all(published_between >= 1), f"a frame was repeated: {stamps}"
-    expected = [order[0]]
-    for k in published_between:
-        expected.append((expected[-1] + int(k)) % n_frames)
-    assert order == expected, (order, published_between.tolist())
+    gaps = np.diff(stamps) * rate_hz  # in periods
+    steps = []
+    for (i, j), gap in zip(itertools.pairwise(order), gaps, strict=True):
+        step = (j - i) % n_frames
+        steps.append(step + n_frames * max(0, round((gap - step) / n_frames)))
+    assert all(k >= 1 for k in steps), f"a frame was repeated: {order}, {gaps.round(2)}"
+    drift = np.abs(np.cumsum(steps) - np.cumsum(gaps))
+    assert np.all(drift < LOOP_TOLERANCE_PERIODS), (order, steps, gaps.round(2).tolist())
 
 
 def test_folder_loops_with_calibration_and_stops_cleanly(node_graph, client, folder):

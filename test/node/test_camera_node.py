@@ -112,7 +112,7 @@ def _assert_loops_in_order(msgs: list, order: list[int], n_frames: int, rate_hz:
 
     Sensor-data QoS is best effort, so a message may be lost on the way (seen in CI: two
     frames lost during discovery), and the timer's callbacks run late when the machine is
-    busy (seen in a fresh-clone CI run: two frames 0.1 s apart at 5 Hz, after a late one).
+    busy (seen in a fresh-clone CI run: two frames less than 0.1 s apart at 5 Hz).
     Each step of the frame index (a lost message makes it larger) is taken as the number of
     frames published between two received ones, adding whole loops where the stamps say so;
     every step must be at least 1 (no frame repeated), and the steps summed from the first

@@ -75,4 +75,4 @@ def test_backend_on_a_simulator_frame(frame, weights, depth, masks):
     if depth == "sensor" and masks in ("geometric", "ground_truth"):
         true_ids = set(np.unique(frame.segmentation)) - {0}
         assert abs(len(result.clouds) - len(true_ids)) <= 1
-    assert set(result.timings_s) == {"depth", "masks", "clouds", "overlay"}
+    assert set(result.timings_s) == {"depth", "masks", "clouds", "unsegmented", "overlay"}

@@ -79,7 +79,7 @@ def test_pipeline_sensor_ground_truth_clouds_lie_on_objects(frames):
     geo = PerceptionPipeline.from_names("sensor", "geometric", bin_geometry=f.bin_geometry)
     res_g = geo.process(f.rgb, f.intrinsics, f.T_world_camera, f.depth)
     assert abs(len(res_g.clouds) - len(res.clouds)) <= 4
-    assert set(res.timings_s) == {"depth", "masks", "clouds", "overlay"}
+    assert set(res.timings_s) == {"depth", "masks", "clouds", "unsegmented", "overlay"}
 
 
 def test_cloud_extraction_counts_valid_pixels(frames):

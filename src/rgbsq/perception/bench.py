@@ -14,6 +14,7 @@ from rgbsq.perception.masks_geometric import GeometricMaskConfig, geometric_inst
 from rgbsq.perception.metrics import score_instance_masks
 from rgbsq.perception.overlay import mask_overlay
 from rgbsq.perception.sim_frames import SimFrame, cell_frames
+from rgbsq.perception.unsegmented import unsegmented_points
 
 
 def _time(fn: Callable[[], object], repeats: int) -> dict[str, float]:
@@ -65,6 +66,10 @@ def bench_perception(
         ),
         "cloud_extraction": _time(
             lambda: extract_instance_clouds(f.depth, mask, cam, T, b), repeats
+        ),
+        "unsegmented": _time(
+            lambda: unsegmented_points(f.depth, mask, np.unique(mask[mask > 0]), cam, T, b),
+            repeats,
         ),
         "overlay": _time(lambda: mask_overlay(f.rgb, mask), repeats),
     }

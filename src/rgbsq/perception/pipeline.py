@@ -23,6 +23,7 @@ from rgbsq.perception.errors import PerceptionInputError
 from rgbsq.perception.images import validate_rgb
 from rgbsq.perception.masks import MaskBackend, make_mask_backend
 from rgbsq.perception.overlay import mask_overlay
+from rgbsq.perception.unsegmented import UnsegmentedConfig, unsegmented_points
 
 DEPTH_ALIGNMENTS = ("none", "bin")
 _log = logging.getLogger(__name__)
@@ -38,11 +39,13 @@ class PerceptionResult:
         clouds: one InstanceCloud per instance with enough points (ids match the mask).
         overlay: (H, W, 3) uint8 RGB debug picture (empty (0, 0, 3) when disabled).
         timings_s: stage name -> wall time [s] ("depth", "depth_alignment" when enabled,
-            "masks", "clouds", "overlay").
+            "masks", "clouds", "unsegmented", "overlay").
         stamp: the frame's stamp, passed through.
         alignment: the depth alignment's fit (None when disabled or refused).
         alignment_warning: why the alignment was refused ('' otherwise); the unaligned
             depth is used then.
+        unsegmented_camera: (N, 3) float32 points [m], camera frame: bin content in no
+            instance cloud (:mod:`rgbsq.perception.unsegmented`; empty without a bin).
     """
 
     depth: np.ndarray
@@ -53,6 +56,9 @@ class PerceptionResult:
     stamp: Any = None
     alignment: DepthAlignment | None = None
     alignment_warning: str = ""
+    unsegmented_camera: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 3), dtype=np.float32)
+    )
 
 
 class PerceptionPipeline:
@@ -71,6 +77,8 @@ class PerceptionPipeline:
         table_z: world z of the table top around the bin [m] (the world frame sits on the
             table top); None: align to the bin alone.
         alignment_config: settings of the alignment fit.
+        unsegmented_config: what counts as bin content the masks left out
+            (:mod:`rgbsq.perception.unsegmented`).
     """
 
     def __init__(
@@ -83,6 +91,7 @@ class PerceptionPipeline:
         depth_alignment: str = "none",
         table_z: float | None = 0.0,
         alignment_config: AlignmentConfig | None = None,
+        unsegmented_config: UnsegmentedConfig | None = None,
     ) -> None:
         if depth_alignment not in DEPTH_ALIGNMENTS:
             raise PerceptionInputError(
@@ -93,6 +102,7 @@ class PerceptionPipeline:
         self.depth_alignment = depth_alignment
         self.table_z = table_z
         self.alignment_config = alignment_config or AlignmentConfig()
+        self.unsegmented_config = unsegmented_config or UnsegmentedConfig()
         self.depth_backend = depth_backend
         self.mask_backend = mask_backend
         self.bin_geometry = bin_geometry
@@ -171,8 +181,20 @@ class PerceptionPipeline:
             stamp=stamp,
         )
         t3 = time.perf_counter()
-        over = mask_overlay(rgb, mask) if self.overlay else np.zeros((0, 0, 3), np.uint8)
+        unsegmented = unsegmented_points(
+            depth,
+            mask,
+            [c.instance_id for c in clouds],
+            intrinsics,
+            T_world_camera,
+            self.bin_geometry,
+            self.unsegmented_config,
+        )
         t4 = time.perf_counter()
+        over = mask_overlay(rgb, mask) if self.overlay else np.zeros((0, 0, 3), np.uint8)
+        t5 = time.perf_counter()
         t = {"depth": t1 - t0 - sum(t_align.values()), **t_align}
-        t.update(masks=t2 - t1, clouds=t3 - t2, overlay=t4 - t3)
-        return PerceptionResult(depth, mask, tuple(clouds), over, t, stamp, alignment, warning)
+        t.update(masks=t2 - t1, clouds=t3 - t2, unsegmented=t4 - t3, overlay=t5 - t4)
+        return PerceptionResult(
+            depth, mask, tuple(clouds), over, t, stamp, alignment, warning, unsegmented
+        )

@@ -5,8 +5,9 @@ Subscribes  camera/color/image_raw (rgb8/bgr8/...), camera/color/camera_info,
             sim/ground_truth/instance_mask (32SC1; mask_backend = ground_truth, ablations only)
             (all sensor-data QoS)
 Publishes   instance_clouds (rgbsq_msgs/InstanceCloudArray: one PointCloud2 per object in the
-            camera frame, with the camera pose in the world frame), instance_mask (32SC1),
-            perception/overlay (rgb8 debug picture)
+            camera frame, with the camera pose in the world frame and the bin content in no
+            instance), unsegmented_cloud (PointCloud2: that content alone, for RViz),
+            instance_mask (32SC1), perception/overlay (rgb8 debug picture)
 Serves      detect_instances (rgbsq_msgs/srv/DetectInstances): processes the first frame stamped
             at or after the request's not_before.
 
@@ -29,7 +30,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 
 from rgbsq.geometry import quat_xyzw_from_matrix
@@ -243,6 +244,7 @@ class DepthMaskNode(Node):
                 callback_group=sensors,
             )
         self._cloud_pub = self.create_publisher(InstanceCloudArray, "instance_clouds", 2)
+        self._unsegmented_pub = self.create_publisher(PointCloud2, "unsegmented_cloud", 2)
         self._mask_pub = self.create_publisher(Image, "instance_mask", qos)
         self._overlay_pub = self.create_publisher(Image, "perception/overlay", qos)
         self.create_service(
@@ -342,8 +344,10 @@ class DepthMaskNode(Node):
                     cloud=xyz_to_pointcloud2(cloud.points_camera, header),
                 )
             )
+        clouds.unsegmented = xyz_to_pointcloud2(result.unsegmented_camera, header)
         clouds.world_from_camera = self._world_from_camera(header)
         self._cloud_pub.publish(clouds)
+        self._unsegmented_pub.publish(clouds.unsegmented)
         self._mask_pub.publish(
             numpy_to_image(result.instance_mask.astype(np.int32), "32SC1", header)
         )

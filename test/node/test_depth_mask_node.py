@@ -74,6 +74,24 @@ def _detect(client, stamp, timeout_s=8.0):
     )
 
 
+def _empty_floor_window(frame, size: int) -> tuple[slice, slice]:
+    """Rows and columns of a ``size`` x ``size`` px window of bare bin floor, at least 15 px
+    from any object and inside the bin's inner footprint."""
+    from scipy import ndimage
+
+    from rgbsq.perception.camera import point_map
+
+    points = point_map(frame.depth, frame.intrinsics).reshape(-1, 3)
+    local = frame.bin_geometry.to_bin(points, frame.T_world_camera).reshape(*frame.depth.shape, 3)
+    lx, ly, _ = frame.bin_geometry.inner_size
+    inner = (np.abs(local[..., 0]) < lx / 2 - 0.03) & (np.abs(local[..., 1]) < ly / 2 - 0.03)
+    clear = ndimage.distance_transform_edt(frame.segmentation == 0) > 15 + size
+    rows, cols = np.nonzero(inner & clear)
+    assert len(rows), "the test frame has no bare floor"
+    r, c = rows[len(rows) // 2], cols[len(cols) // 2]
+    return slice(r, r + size), slice(c, c + size)
+
+
 def test_depth_mask_node_clouds_and_bad_input(node_graph, ros_context, frame):
     node = node_graph.start(NodeSpec("rgbsq_perception", "depth_mask_node", PARAMS))
     client = RosTestClient(ros_context)
@@ -121,6 +139,26 @@ def test_depth_mask_node_clouds_and_bad_input(node_graph, ros_context, frame):
             assert len(world) >= 50 and instance.mask_area >= len(world) // 2
             local = transform_points(np.linalg.inv(b.T_world_bin), world)
             assert np.all(local[:, 2] > 0.0), "bin floor removed"
+
+        # a 10x10 px piece 3 cm above an empty stretch of floor: too small for an instance,
+        # it comes back as unsegmented bin content, in the camera frame
+        rows, cols = _empty_floor_window(frame, 10)
+        patched = frame.depth.copy()
+        patched[rows, cols] -= 0.03
+        with_piece = detect_after_publishing(depth=patched)
+        assert with_piece.success, with_piece.message
+        assert with_piece.clouds.unsegmented.header.frame_id == FRAME_ID
+        loose = pointcloud2_to_xyz(with_piece.clouds.unsegmented)
+        u, v = (frame.intrinsics.project(loose.astype(float)) + 0.5).astype(int).T
+        on_piece = (u >= cols.start) & (u < cols.stop) & (v >= rows.start) & (v < rows.stop)
+        assert on_piece.sum() >= 80, (on_piece.sum(), len(loose))
+        np.testing.assert_allclose(loose[on_piece, 2], patched[rows, cols].mean(), atol=2e-3)
+        plain = pointcloud2_to_xyz(good.clouds.unsegmented)
+        if len(plain):
+            u, v = (frame.intrinsics.project(plain.astype(float)) + 0.5).astype(int).T
+            assert not np.any(
+                (u >= cols.start) & (u < cols.stop) & (v >= rows.start) & (v < rows.stop)
+            )
 
         # bad inputs: a clear diagnostic each, and the node keeps serving
         nan_depth = np.full_like(frame.depth, np.nan)

@@ -22,6 +22,10 @@ grasp_planner_node:
     # an instance whose points lie mostly inside a larger instance's SQ is a part of that object
     # (the masks cut a U-channel or a mug along a crease): its points join the larger one
     join_parts: true
+    # keep the gripper off the bin content in no instance (pieces the masks dropped as too
+    # small, such as the wall tops of a U-channel standing open side up; objects a mask backend
+    # missed): the detection's unsegmented points are planning-scene obstacles
+    unsegmented_obstacles: true
     # pre-grasp standoff along -approach and lift height, both collision-checked [m]
     standoff_m: 0.10
     lift_m: 0.10

@@ -70,6 +70,15 @@ def candidate_to_msg(candidate, header: Header) -> GraspCandidate:
     return msg
 
 
+def _xyz_or_empty(cloud) -> np.ndarray:
+    """Points (N, 3) float of a PointCloud2; (0, 3) for an empty one (also one without fields:
+    a detection from a perception node that fills no unsegmented cloud)."""
+    if cloud.width * cloud.height == 0:
+        return np.zeros((0, 3))
+    points = pointcloud2_to_xyz(cloud).astype(float)
+    return points[np.all(np.isfinite(points), axis=1)]
+
+
 def _detail(parent: str, stages) -> list[StageTiming]:
     """A called node's own stage timings as ``parent/stage`` entries (its ``total`` dropped):
     they break the parent's wall time down and are not summed into the time buckets."""
@@ -145,6 +154,15 @@ class GraspPlannerNode(Node):
             d(
                 description="an instance whose points lie mostly inside a larger instance's SQ "
                 "is a part of it (a crease cut one object in two); see rgbsq.grasping.parts",
+            ),
+        )
+        self.declare_parameter(
+            "unsegmented_obstacles",
+            True,
+            d(
+                description="keep the gripper off the bin content in no instance (the "
+                "detection's unsegmented points: pieces the masks dropped, objects a mask "
+                "backend missed); see rgbsq.perception.unsegmented",
             ),
         )
         self.declare_parameter(
@@ -423,8 +441,16 @@ class GraspPlannerNode(Node):
         requested = absorbed.get(request.target_instance_id, request.target_instance_id)
         wanted = [requested] if requested else measured
         targets = [i for i in wanted if i in measured]
+        unsegmented = None
+        if self.get_parameter("unsegmented_obstacles").value:
+            unsegmented = transform_points(T_world_camera, _xyz_or_empty(clouds.unsegmented))
         result = self.planner.plan(
-            objects, self.T_world_base, self.bin_geometry, q_seed=self._q_current, targets=targets
+            objects,
+            self.T_world_base,
+            self.bin_geometry,
+            q_seed=self._q_current,
+            targets=targets,
+            unsegmented=unsegmented,
         )
         timings.append(StageTiming(stage="planning", seconds=time.perf_counter() - t0))
         timings.append(StageTiming(stage="total", seconds=time.perf_counter() - started))

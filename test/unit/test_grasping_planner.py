@@ -120,6 +120,42 @@ def test_neighbour_sq_collision_is_detected():
         assert abs(g.T_world_tcp[0, 0]) < 0.5  # fingers go in along y, away from the neighbours
 
 
+def _patch(x: float, half_y: float = 0.03, top: float = 0.05, step: float = 0.002) -> np.ndarray:
+    """Points (N, 3) of a vertical 6 mm thick slab at world x, as the masks might leave out."""
+    xs = np.arange(x - 0.003, x + 0.003 + 1e-9, step)
+    ys = np.arange(-half_y, half_y + 1e-9, step)
+    zs = np.arange(0.004, top + 1e-9, step)
+    return np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def test_unsegmented_points_keep_the_fingers_off():
+    bin_geometry = demo_bin()
+    target = _obj(1, (0.5, 0.0, 0.025))
+    cfg = GraspPlannerConfig(exhaustive=True)
+    planner = GraspPlanner(cfg)
+    free = planner.plan([target], BASE, bin_geometry)
+    assert free.rejections["collision_unsegmented"] == 0
+    assert any(abs(g.T_world_tcp[0, 0]) > 0.9 for g in free.ranked)  # closes along x
+    # slabs 4.5 cm either side along x: no instance holds them, a finger closing along x
+    # would come down on them
+    slabs = np.concatenate([_patch(0.5 + 0.045), _patch(0.5 - 0.045)])
+    res = planner.plan([target], BASE, bin_geometry, unsegmented=slabs)
+    assert res.rejections["collision_unsegmented"] > 0
+    assert res.best is not None
+    scene = build_scene([target], bin_geometry, cfg, unsegmented=slabs)
+    for g in res.ranked:
+        assert abs(g.T_world_tcp[0, 0]) < 0.5  # fingers go in along y
+        rep = scene.check(g.T_world_tcp, g.opening, width=g.width, touch="obj/1/")
+        assert not rep.in_collision, rep.contacts
+    # unsegmented points the target's SQ covers are the target itself: nothing changes
+    own = planner.plan([target], BASE, bin_geometry, unsegmented=target.cloud)
+    assert own.rejections == free.rejections
+    assert [g.opening for g in own.ranked] == [g.opening for g in free.ranked]
+    # NaN rows are dropped, not planned around
+    nan = planner.plan([target], BASE, bin_geometry, unsegmented=np.full((5, 3), np.nan))
+    assert nan.rejections == free.rejections
+
+
 def test_unreachable_object_is_skipped():
     bin_geometry = demo_bin()
     near = _obj(1, (0.40, 0.0, 0.025))

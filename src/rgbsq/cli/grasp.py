@@ -23,7 +23,8 @@ class PlanInput:
 
     fits: [(instance_id, Superquadric in world, cloud (N, 3) world [m])];
     counts: {instance_id: (cloud points, mask area [px])} or None;
-    camera: (3,) camera position in world [m]; q_seed: (6,) arm joints [rad] or None.
+    camera: (3,) camera position in world [m]; q_seed: (6,) arm joints [rad] or None;
+    unsegmented: (N, 3) world [m], the bin content in no instance, or None.
     """
 
     fits: list
@@ -32,6 +33,7 @@ class PlanInput:
     bin_geometry: object
     T_world_base: np.ndarray
     q_seed: np.ndarray | None
+    unsegmented: np.ndarray | None = None
 
 
 def _demo_inputs(n_objects: int, n_scenes: int) -> list[PlanInput]:
@@ -68,6 +70,7 @@ def _cell_inputs(n_scenes: int, planner) -> list[PlanInput]:
                     source_bin_geometry(cell),
                     np.asarray(cell.T_world_base, dtype=float),
                     session.arm_positions(),
+                    frame.unsegmented,
                 )
             )
     return inputs
@@ -94,7 +97,12 @@ def _bench_plan(args: argparse.Namespace) -> int:
         )
         assembly_ms = 1e3 * (time.perf_counter() - t)
         res = planner.plan(
-            scene.objects, x.T_world_base, x.bin_geometry, q_seed=x.q_seed, targets=scene.targets
+            scene.objects,
+            x.T_world_base,
+            x.bin_geometry,
+            q_seed=x.q_seed,
+            targets=scene.targets,
+            unsegmented=x.unsegmented,
         )
         return assembly_ms, res
 

@@ -27,6 +27,7 @@ def _run(args) -> int:
         only=tuple(args.only),
         finger_clearance=args.finger_clearance,
         cloud_fallback=args.cloud_fallback,
+        unsegmented_obstacles=args.unsegmented_obstacles,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -65,6 +66,11 @@ def register(sub) -> None:
         "--cloud-fallback", action=argparse.BooleanOptionalAction, default=True,
         help="grasps read off the cloud for objects no SQ grasp serves whose fit is a plate on"
         " the floor (on by default)",
+    )  # fmt: skip
+    p.add_argument(
+        "--unsegmented-obstacles", action=argparse.BooleanOptionalAction, default=True,
+        help="with --perception pipeline: the bin content in no instance is an obstacle of the"
+        " planning scene (on by default)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

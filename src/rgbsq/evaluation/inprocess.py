@@ -53,7 +53,9 @@ class PickPhysicsOptions:
     (``u_channel`` or ``builtin/u_channel``; empty = all), e.g. one object alone per scene
     over many seeds to find what a planner cannot pick; finger_clearance: the planner's
     ``finger_clearance`` [m] (None = its default, 0 = no widening of the openings);
-    cloud_fallback: the SQ planner's fallback grasps read off the measured cloud (on)."""
+    cloud_fallback: the SQ planner's fallback grasps read off the measured cloud (on);
+    unsegmented_obstacles: with ``pipeline``, the bin content in no instance is an obstacle
+    (on; :mod:`rgbsq.perception.unsegmented`)."""
 
     scenes: int = 8
     seed: int = 0
@@ -72,6 +74,7 @@ class PickPhysicsOptions:
     only: tuple[str, ...] = ()
     finger_clearance: float | None = None
     cloud_fallback: bool = True
+    unsegmented_obstacles: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))
@@ -455,6 +458,7 @@ def run_pick_physics(
                 opts.masks,
                 opts.fit_method,
                 depth_alignment=depth_alignment_for(opts.depth_noise),
+                unsegmented_obstacles=opts.unsegmented_obstacles,
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)

@@ -60,7 +60,8 @@ class FittedFrame:
     fits: (instance id, SQ world frame, measured cloud (N, 3) world [m]) per fitted instance;
     counts: instance id -> (measured points, mask area [px]); camera_position: (3,) [m];
     truth_of: instance id -> id of the true object it shows (0 = none); timings_s: seconds per
-    stage (perception, fitting).
+    stage (perception, fitting); unsegmented: (N, 3) world [m], the bin content in no instance
+    (:mod:`rgbsq.perception.unsegmented`).
     """
 
     fits: list
@@ -68,6 +69,7 @@ class FittedFrame:
     camera_position: np.ndarray
     truth_of: dict[int, int]
     timings_s: dict[str, float]
+    unsegmented: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 class OracleRounds:
@@ -134,7 +136,9 @@ class PipelineRounds:
     masks: mask backend (``geometric`` | ``ground_truth``; SAM 2 needs weights: use the graph);
     fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; rest_on_support: complete each
     SQ down to what it rests on (:mod:`rgbsq.grasping.support`); join_parts: join instances that
-    are parts of one object (:mod:`rgbsq.grasping.parts`); the rest as the nodes' defaults.
+    are parts of one object (:mod:`rgbsq.grasping.parts`); unsegmented_obstacles: the bin
+    content in no instance is an obstacle (:mod:`rgbsq.perception.unsegmented`); the rest as
+    the nodes' defaults.
     """
 
     def __init__(
@@ -150,6 +154,7 @@ class PipelineRounds:
         min_depth_coverage: float = MIN_DEPTH_COVERAGE,
         rest_on_support: bool = True,
         join_parts: bool = True,
+        unsegmented_obstacles: bool = True,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -167,6 +172,7 @@ class PipelineRounds:
         self.min_depth_coverage = min_depth_coverage
         self.rest_on_support = rest_on_support
         self.join_parts = join_parts
+        self.unsegmented_obstacles = unsegmented_obstacles
         self.perception = PerceptionPipeline.from_names(
             "sensor",
             masks,
@@ -221,6 +227,7 @@ class PipelineRounds:
             camera,
             majority_truth(seen.instance_mask, frame.segmentation),
             {"perception": t1 - t0, "fitting": t2 - t1},
+            transform_points(T_world_camera, seen.unsegmented_camera.astype(float)),
         )
 
     def __call__(self, session, q_seed: np.ndarray) -> RoundPlan:
@@ -247,6 +254,7 @@ class PipelineRounds:
             source_bin_geometry(cell),
             q_seed=q_seed,
             targets=scene.targets,
+            unsegmented=fitted_frame.unsegmented if self.unsegmented_obstacles else None,
         )
         t3 = time.perf_counter()
         return RoundPlan(

@@ -75,15 +75,25 @@ def contact_misalignment_deg(cands: CandidateSet, sqs: dict[int, Superquadric]) 
     return out
 
 
+#: planning-scene name of the bin content in no instance (see :func:`build_scene`)
+UNSEGMENTED = "unsegmented/cloud"
+
+
 def build_scene(
     objects: Sequence[SceneObject],
     bin_geometry: BinGeometry | None,
     cfg: GraspPlannerConfig,
     use_sq: bool = True,
+    unsegmented: np.ndarray | None = None,
 ) -> PlanningScene:
     """Planning scene of the bin (floor, walls), each SQ (``obj/<id>/sq``) and cloud
-    (``obj/<id>/cloud``, only the voxels not covered by the SQ when ``use_sq``). The ACM is
-    empty: the target's parts are allowed to touch the fingers per query (``touch``)."""
+    (``obj/<id>/cloud``, only the voxels not covered by the SQ when ``use_sq``), and the
+    unsegmented points (N, 3) world [m], the bin content the masks left out
+    (:mod:`rgbsq.perception.unsegmented`). Those within ``cfg.unsegmented_attach`` (radial
+    distance) of an SQ are that object's unmasked fringe and join it as
+    ``obj/<id>/unsegmented`` (the nearest SQ's; the target's may touch the fingers, as its
+    cloud may); the rest are :data:`UNSEGMENTED`. The ACM is empty: the target's parts are
+    allowed to touch the fingers per query (``touch``)."""
     scene = PlanningScene(
         cfg.gripper, standoff=cfg.standoff, lift=cfg.lift, lift_samples=cfg.lift_samples
     )
@@ -96,6 +106,22 @@ def build_scene(
         scene.add_cloud(
             f"obj/{o.instance_id}/cloud", o.cloud, cfg.voxel_size, o.sq if use_sq else None
         )
+    if unsegmented is not None and len(unsegmented):
+        loose = np.asarray(unsegmented, dtype=float).reshape(-1, 3)
+        owner = np.full(len(loose), -1)
+        if objects:
+            d = np.stack([o.sq.radial_distance(loose) for o in objects])  # (objects, N)
+            nearest = np.argmin(d, axis=0)
+            attached = d[nearest, np.arange(len(loose))] < cfg.unsegmented_attach
+            owner[attached] = nearest[attached]
+        for k, o in enumerate(objects):
+            scene.add_cloud(
+                f"obj/{o.instance_id}/unsegmented",
+                loose[owner == k],
+                cfg.voxel_size,
+                o.sq if use_sq else None,
+            )
+        scene.add_cloud(UNSEGMENTED, loose[owner < 0], cfg.voxel_size)
     return scene
 
 
@@ -128,14 +154,17 @@ def _top_settled(
 
 
 def collision_reason(report: CollisionReport, instance_id: int) -> str | None:
-    """The rejection reason of a collision report (bin first, then other objects, then target)."""
+    """The rejection reason of a collision report (bin first, then other objects, then
+    unsegmented bin content, then the target)."""
     if not report.in_collision:
         return None
     names = [b for _, b in report.contacts]
     if any(n.startswith("bin/") for n in names):
         return "collision_bin"
-    if any(not n.startswith(f"obj/{instance_id}/") for n in names):
+    if any(n.startswith("obj/") and not n.startswith(f"obj/{instance_id}/") for n in names):
         return "collision_object"
+    if UNSEGMENTED in names:
+        return "collision_unsegmented"
     return "collision_target"
 
 
@@ -188,6 +217,7 @@ class GraspPlanner:
         bin_geometry: BinGeometry | None,
         q_seed: np.ndarray | None = None,
         targets: Iterable[int] | None = None,
+        unsegmented: np.ndarray | None = None,
     ) -> PlanResult:
         """Plan grasps for the objects of ``scene`` (all, or those in ``targets``).
 
@@ -195,6 +225,8 @@ class GraspPlanner:
         T_world_base: (4, 4) robot base pose; None skips reachability (joints stay None).
         bin_geometry: the bin, or None (no bin obstacles).
         q_seed: (6,) joints the IK solutions should stay close to (default: UR5e home).
+        unsegmented: (N, 3) world [m]: bin content in no instance, an obstacle (see
+            :func:`build_scene`); None or empty: none.
         """
         cfg = self.config
         timings: dict[str, float] = {}
@@ -216,7 +248,12 @@ class GraspPlanner:
                 raise InvalidInputError(f"T_world_base must be (4, 4), got {T_world_base.shape}")
 
         t = time.perf_counter()
-        pscene = build_scene(objects, bin_geometry, cfg, use_sq=self.uses_sq_obstacles)
+        if unsegmented is not None:
+            unsegmented = np.asarray(unsegmented, dtype=float).reshape(-1, 3)
+            unsegmented = unsegmented[np.all(np.isfinite(unsegmented), axis=1)]
+        pscene = build_scene(
+            objects, bin_geometry, cfg, use_sq=self.uses_sq_obstacles, unsegmented=unsegmented
+        )
         timings["scene"] = 1e3 * (time.perf_counter() - t)
 
         t = time.perf_counter()

@@ -229,20 +229,22 @@ class PlanningScene:
         name: str,
         points_world: np.ndarray,
         voxel_size: float = 0.01,
-        covered_by: Superquadric | None = None,
+        covered_by: Superquadric | Sequence[Superquadric] | None = None,
     ) -> int:
         """The occupied voxels of a cloud (N, 3) [m] as boxes; returns how many were added.
 
-        covered_by: voxels whose centre lies inside this SQ or within half a voxel of its surface
-        (radial distance) are left out, so only the cloud's excess over the SQ is added.
-        Nothing is added (0) for an empty cloud or when every voxel is covered.
+        covered_by: voxels whose centre lies inside this SQ (or any of these SQs) or within
+        half a voxel of its surface (radial distance) are left out, so only the cloud's excess
+        over the SQs is added. Nothing is added (0) for an empty cloud or when every voxel is
+        covered.
         """
         pts = np.asarray(points_world, dtype=float).reshape(-1, 3)
         if len(pts) == 0:
             return 0
         centres = voxel_centres(pts, voxel_size)
-        if covered_by is not None:
-            centres = centres[covered_by.radial_distance(centres) > 0.5 * voxel_size]
+        covering = [covered_by] if isinstance(covered_by, Superquadric) else covered_by or []
+        for sq in covering:
+            centres = centres[sq.radial_distance(centres) > 0.5 * voxel_size]
         if len(centres) == 0:
             return 0
         box = fcl.Box(voxel_size, voxel_size, voxel_size)

@@ -22,6 +22,7 @@ REJECTION_REASONS: tuple[str, ...] = (
     "cloud_mismatch",  # too little observed cloud between the pads, or only below the tips
     "collision_bin",  # gripper (swept) hits a bin wall or the floor
     "collision_object",  # gripper hits another object's SQ or cloud
+    "collision_unsegmented",  # gripper hits bin content in no instance (unsegmented points)
     "collision_target",  # palm / wrist hits the target (grasp too deep or target too tall)
     "unreachable",  # no IK branch for pre-grasp, grasp and lift within limits
 )

@@ -135,13 +135,16 @@ class GraspPlannerConfig:
         the simulated cell (``rgbsq eval pick-physics``, true SQs, 8 scenes) that left 40 %
         of the objects with no grasp (clearance 0.61–0.67); 5 mm cells and 2 mm padding gave
         clearance 0.80 at GSR 1.0 (67/67 picks).
-      unsegmented_attach: unsegmented points (bin content in no instance) within this radial
-        distance of an SQ are that object's fringe (pixels its mask did not take: steep
-        sides, grown edges) and may touch the fingers when it is the target; the others
-        are obstacles to every grasp (:func:`rgbsq.grasping.planner.build_scene`). 8 mm:
-        the half diagonal of a 5 mm voxel plus a few mm of fit error; the wall tops of a
-        U-channel standing open side up lie about 25 mm from the plate its floor is
-        fitted as.
+      unsegmented_attach, unsegmented_over_margin: which unsegmented points (bin content in
+        no instance) belong to a fitted object and may touch the fingers when it is the
+        target; the others are obstacles to every grasp
+        (:func:`rgbsq.grasping.unsegmented.unsegmented_owners`). Points within
+        ``unsegmented_attach`` (radial distance) of an SQ are its fringe (8 mm: the half
+        diagonal of a 5 mm voxel plus a few mm of fit error); a connected piece of the rest
+        standing mostly over an SQ's section grown by ``unsegmented_over_margin`` and above its
+        centre is part of it (the wall tops of a U-channel standing open side up, 6 mm thick
+        beside the floor it is fitted as: without this rule, one U-channel alone per scene
+        over 40 seeds had 30 placed, with it 39, with no obstacles 38; see the README).
       sq_mesh_resolution: SQ mesh resolution for the convex hulls.
     Reachability:
       branch_tol_rad: max joint change between pre-grasp, grasp and lift on one IK branch.
@@ -209,6 +212,7 @@ class GraspPlannerConfig:
     lift_samples: int = 3
     voxel_size: float = 0.005
     unsegmented_attach: float = 0.008
+    unsegmented_over_margin: float = 0.010
     sq_mesh_resolution: int = 24
     branch_tol_rad: float = 1.0
     top_down_tol: float = 0.02
@@ -252,6 +256,7 @@ class GraspPlannerConfig:
             "lift_samples": (0, 20),
             "voxel_size": (0.002, 0.05),
             "unsegmented_attach": (0.0, 0.05),
+            "unsegmented_over_margin": (0.0, 0.05),
             "sq_mesh_resolution": (8, 96),
             "branch_tol_rad": (0.05, 6.3),
             "top_down_tol": (0.0, 2.0),

@@ -44,6 +44,7 @@ from rgbsq.grasping.types import (
     SceneObject,
     SurfaceQuality,
 )
+from rgbsq.grasping.unsegmented import unsegmented_owners
 from rgbsq.robot.gripper import T_TOOL0_TCP
 from rgbsq.sq import Superquadric
 
@@ -89,9 +90,9 @@ def build_scene(
     """Planning scene of the bin (floor, walls), each SQ (``obj/<id>/sq``) and cloud
     (``obj/<id>/cloud``, only the voxels not covered by the SQ when ``use_sq``), and the
     unsegmented points (N, 3) world [m], the bin content the masks left out
-    (:mod:`rgbsq.perception.unsegmented`). Those within ``cfg.unsegmented_attach`` (radial
-    distance) of an SQ are that object's unmasked fringe and join it as
-    ``obj/<id>/unsegmented`` (the nearest SQ's; the target's may touch the fingers, as its
+    (:mod:`rgbsq.perception.unsegmented`). Those that belong to a fitted object
+    (:func:`rgbsq.grasping.unsegmented.unsegmented_owners`: its fringe, or a piece standing
+    on it) join it as ``obj/<id>/unsegmented`` (the target's may touch the fingers, as its
     cloud may); the rest are :data:`UNSEGMENTED`. The ACM is empty: the target's parts are
     allowed to touch the fingers per query (``touch``)."""
     scene = PlanningScene(
@@ -108,12 +109,13 @@ def build_scene(
         )
     if unsegmented is not None and len(unsegmented):
         loose = np.asarray(unsegmented, dtype=float).reshape(-1, 3)
-        owner = np.full(len(loose), -1)
-        if objects:
-            d = np.stack([o.sq.radial_distance(loose) for o in objects])  # (objects, N)
-            nearest = np.argmin(d, axis=0)
-            attached = d[nearest, np.arange(len(loose))] < cfg.unsegmented_attach
-            owner[attached] = nearest[attached]
+        owner = unsegmented_owners(
+            loose,
+            [o.sq for o in objects],
+            cfg.voxel_size,
+            cfg.unsegmented_attach,
+            cfg.unsegmented_over_margin,
+        )
         for k, o in enumerate(objects):
             scene.add_cloud(
                 f"obj/{o.instance_id}/unsegmented",

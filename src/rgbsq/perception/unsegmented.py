@@ -11,10 +11,11 @@ What counts: pixels with measured depth inside the bin volume (above the floor, 
 walls, as :func:`rgbsq.perception.masks_geometric.foreground_mask`) that belong to no instance
 with a cloud. Depth noise puts isolated pixels there too: a ToF camera's flying pixels at
 every occluding edge, one or two pixels wide. A morphological opening removes those thin runs
-and a minimum area the specks that survive it; on the simulated cell's first frames under
-``tof`` noise that took the unsegmented background pixels (those on no object in the
-simulator's segmentation) from 294–641 per frame to 0–1, and under ``ideal`` depth every kept
-pixel lies on an object (throwaway diagnostic of 2026-12-21, seeds 0–7, README).
+and a minimum area the specks that survive it. On the simulated cell's first frames under
+``tof`` noise, the unsegmented pixels on no object (in the simulator's segmentation) and more
+than 6 mm from every instance's points went from 294–641 per frame to 0–1; under ``ideal``
+depth every kept pixel lies on an object (throwaway diagnostic of 2026-12-21, seeds 0–7;
+see the README).
 """
 
 from __future__ import annotations

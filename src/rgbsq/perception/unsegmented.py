@@ -28,10 +28,11 @@ import numpy as np
 
 from rgbsq.errors import ConfigError
 from rgbsq.perception.bin_geometry import BinGeometry
-from rgbsq.perception.camera import CameraIntrinsics, point_map
+from rgbsq.perception.camera import CameraIntrinsics, backproject
 from rgbsq.perception.clouds import validate_instance_mask
 from rgbsq.perception.errors import PerceptionInputError
 from rgbsq.perception.images import validate_depth
+from rgbsq.perception.masks_geometric import foreground_mask
 
 
 @dataclass(frozen=True)
@@ -87,10 +88,9 @@ def unsegmented_pixels(
     T = np.asarray(T_world_camera, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
         raise PerceptionInputError(f"T_world_camera must be a finite (4, 4), got {T.shape}")
-    P_bin = bin_geometry.to_bin(point_map(z, intrinsics).reshape(-1, 3), T)
-    inside = bin_geometry.interior(P_bin, cfg.floor_margin, cfg.wall_margin).reshape(z.shape)
+    inside = foreground_mask(z, intrinsics, T, bin_geometry, cfg.floor_margin, cfg.wall_margin)
     accounted = np.isin(ids, np.fromiter((int(i) for i in instance_ids), dtype=np.int64))
-    loose = (inside & np.isfinite(z) & ~accounted).astype(np.uint8)
+    loose = (inside & ~accounted).astype(np.uint8)
     if cfg.opening_px > 1:
         kernel = np.ones((cfg.opening_px, cfg.opening_px), np.uint8)
         loose = cv2.morphologyEx(loose, cv2.MORPH_OPEN, kernel)
@@ -119,5 +119,4 @@ def unsegmented_points(
     pixels = unsegmented_pixels(
         depth, instance_mask, instance_ids, intrinsics, T_world_camera, bin_geometry, cfg
     )
-    z = validate_depth(depth, intrinsics)
-    return point_map(z, intrinsics)[pixels].astype(np.float32, copy=False).reshape(-1, 3)
+    return backproject(depth, intrinsics, pixels)

@@ -185,6 +185,7 @@ class PipelineRounds:
             FitterConfig(method=fit_method, min_points=min_points, max_extent=max_extent_m)
         )
         self.last_frame = None
+        self.last_perception = None  # the PerceptionResult of last_frame
 
     @property
     def mode(self) -> str:
@@ -208,6 +209,7 @@ class PipelineRounds:
         seen = self.perception.process(
             frame.rgb, intrinsics, T_world_camera, frame.depth, frame.segmentation
         )
+        self.last_perception = seen
         camera = T_world_camera[:3, 3]
         clouds = {
             int(c.instance_id): transform_points(T_world_camera, c.points_camera.astype(float))

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from rgbsq.evaluation.support_eval import SupportEvalOptions
+from rgbsq.evaluation.support_eval import SupportEvalOptions, first_frame_plan, first_frames
 
 #: the options are those of ``eval support`` (scenes, seed, objects per scene, depth noise)
 MissedEvalOptions = SupportEvalOptions
@@ -43,7 +43,6 @@ def run_missed_eval(
     """
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner, source_bin_geometry
-    from rgbsq.evaluation.inprocess import PickPhysicsOptions, scene_plan
     from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for
     from rgbsq.geometry import transform_points
     from rgbsq.grasping.planning_scene import PlanningScene
@@ -51,14 +50,7 @@ def run_missed_eval(
     from rgbsq.perception.camera import CameraIntrinsics
     from rgbsq.perception.unsegmented import unsegmented_points
 
-    plan = scene_plan(
-        PickPhysicsOptions(
-            scenes=opts.scenes,
-            seed=opts.seed,
-            min_objects=opts.min_objects,
-            max_objects=opts.max_objects,
-        )
-    )
+    plan = first_frame_plan(opts)
     cases: list[dict[str, Any]] = []
     all_masks: list[dict[str, Any]] = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
@@ -71,12 +63,7 @@ def run_missed_eval(
         floor_z = float(cell.source_bin.T_world_bin[2, 3])
         T_world_base = np.asarray(cell.T_world_base, dtype=float)
         bin_geometry = source_bin_geometry(cell)
-        for seed, n_objects in plan:
-            session.reset_scene(seed, "builtin", n_objects)
-            states = session.object_states()
-            truth = {i: sq for (i, _name, _T, sq, in_source, _tgt) in states if in_source}
-            names = {i: name for (i, name, *_rest) in states}
-            frame = rounds.fit_frame(session)
+        for seed, truth, names, frame in first_frames(session, rounds, plan):
             seen, camera_frame = rounds.last_perception, rounds.last_frame
             h, w = camera_frame.depth.shape
             K = np.asarray(camera_frame.K, dtype=float)

@@ -148,19 +148,11 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def run_support_eval(
-    opts: SupportEvalOptions, log: Callable[[str], None] | None = None
-) -> dict[str, Any]:
-    """Every scene of ``opts``; ``{"options", "changes": [row + seed, …], "summary",
-    "first_frame": {"sqs": [scored row + seed, …], "summary"}}``."""
-    from rgbsq.bridge import SimSession, SimSessionConfig
-    from rgbsq.cell.oracle import make_planner
+def first_frame_plan(opts: SupportEvalOptions) -> list[tuple[int, int]]:
+    """(seed, objects) of each scene of ``opts``, drawn like ``rgbsq eval pick``'s."""
     from rgbsq.evaluation.inprocess import PickPhysicsOptions, scene_plan
-    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for
-    from rgbsq.grasping.parts import absorb_parts
-    from rgbsq.grasping.support import rest_on_support
 
-    plan = scene_plan(
+    return scene_plan(
         PickPhysicsOptions(
             scenes=opts.scenes,
             seed=opts.seed,
@@ -168,6 +160,32 @@ def run_support_eval(
             max_objects=opts.max_objects,
         )
     )
+
+
+def first_frames(session, rounds, plan: list[tuple[int, int]]):
+    """Per scene of ``plan`` (:func:`first_frame_plan`): reset ``session`` to it and yield
+    (seed, {object id: true SQ in the source bin}, {object id: name}, the first frame through
+    ``rounds``' perception and fitting, :class:`rgbsq.evaluation.rounds.FittedFrame`)."""
+    for seed, n_objects in plan:
+        session.reset_scene(seed, "builtin", n_objects)
+        states = session.object_states()
+        truth = {i: sq for (i, _name, _T, sq, in_source, _tgt) in states if in_source}
+        names = {i: name for (i, name, *_rest) in states}
+        yield seed, truth, names, rounds.fit_frame(session)
+
+
+def run_support_eval(
+    opts: SupportEvalOptions, log: Callable[[str], None] | None = None
+) -> dict[str, Any]:
+    """Every scene of ``opts``; ``{"options", "changes": [row + seed, …], "summary",
+    "first_frame": {"sqs": [scored row + seed, …], "summary"}}``."""
+    from rgbsq.bridge import SimSession, SimSessionConfig
+    from rgbsq.cell.oracle import make_planner
+    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for
+    from rgbsq.grasping.parts import absorb_parts
+    from rgbsq.grasping.support import rest_on_support
+
+    plan = first_frame_plan(opts)
     rows: list[dict[str, Any]] = []
     scored: list[dict[str, Any]] = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
@@ -178,12 +196,7 @@ def run_support_eval(
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
         )
-        for seed, n_objects in plan:
-            session.reset_scene(seed, "builtin", n_objects)
-            states = session.object_states()
-            truth = {i: sq for (i, _name, _T, sq, in_source, _tgt) in states if in_source}
-            names = {i: name for (i, name, *_rest) in states}
-            frame = rounds.fit_frame(session)
+        for seed, truth, names, frame in first_frames(session, rounds, plan):
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)
             supported = rest_on_support(fits, floor_z, frame.camera_position)
             scene_scored = scored_rows(fits, supported, frame.truth_of, truth, names)

@@ -2,7 +2,8 @@
 # (ros2 run rgbsq_grasping grasp_planner_node --ros-args --params-file params/grasp_planner_node.yaml)
 grasp_planner_node:
   ros__parameters:
-    # sq: superquadric grasps (the method); obb / centroid: baselines through the same checks
+    # sq: superquadric grasps (the method); baselines through the same checks: obb (the same
+    # sampling on each cloud's bounding box), obb_top / centroid (one top-down grasp per object)
     planner: sq
     # YAML of the cell layout (robot base pose, source bin); '' = the simulated cell's defaults
     cell_config: ''

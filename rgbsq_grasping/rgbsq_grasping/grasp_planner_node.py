@@ -28,13 +28,14 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from rgbsq.geometry import as_transform, transform_points
-from rgbsq.grasping import GraspPlanner, GraspPlannerConfig, GripperGeometry
-from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
+from rgbsq.grasping import GraspPlannerConfig, GripperGeometry
+from rgbsq.grasping.baselines import planner_class
 from rgbsq.grasping.scene_assembly import (
     MIN_DEPTH_COVERAGE,
     bin_geometry_from_config,
     planning_inputs,
 )
+from rgbsq.planners import PLANNER_KINDS
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import (
     matrix_to_pose,
@@ -48,8 +49,6 @@ from rgbsq_grasping.joint_state_listener import JointStateListener
 from rgbsq_grasping.service_calls import ServiceCallError, call_service
 from rgbsq_msgs.msg import GraspArray, GraspCandidate, StageTiming
 from rgbsq_msgs.srv import DetectInstances, FitSuperquadrics, PlanGrasp
-
-PLANNERS = ("sq", "obb", "centroid")
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -98,7 +97,11 @@ class GraspPlannerNode(Node):
         self.declare_parameter(
             "planner",
             "sq",
-            d(description="sq (superquadric grasps) | obb | centroid (baselines)", read_only=True),
+            d(
+                description="sq (superquadric grasps) | obb | obb_top | centroid (baselines, "
+                "rgbsq.grasping.baselines)",
+                read_only=True,
+            ),
         )
         self.declare_parameter(
             "cell_config",
@@ -307,11 +310,9 @@ class GraspPlannerNode(Node):
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value
-        if kind not in PLANNERS:
-            raise ValueError(f"planner {kind!r} not in {PLANNERS}")
-        self.planner = {"sq": GraspPlanner, "obb": OBBPlanner, "centroid": CentroidPlanner}[kind](
-            config
-        )
+        if kind not in PLANNER_KINDS:
+            raise ValueError(f"planner {kind!r} not in {PLANNER_KINDS}")
+        self.planner = planner_class(kind)(config)
         self.world_frame = p("world_frame").value
         self._busy = threading.Lock()
         self._q_current: np.ndarray | None = None

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from rgbsq.grasping import REJECTION_REASONS, GraspPlanner, GraspPlannerConfig, SceneObject
-from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
+from rgbsq.grasping.baselines import (
+    CentroidPlanner,
+    OBBPlanner,
+    TopDownOBBPlanner,
+    cloud_box,
+    planner_class,
+)
 from rgbsq.grasping.demo_scene import demo_bin, demo_scene, observed_cloud
 from rgbsq.grasping.planner import _top_settled, build_scene
 from rgbsq.robot.gripper import T_TOOL0_TCP
@@ -213,7 +219,7 @@ def test_quality_gate_in_planner():
     assert all(g.quality > cfg.sigma for g in bad_res.ranked)
 
 
-@pytest.mark.parametrize("planner_cls", [OBBPlanner, CentroidPlanner])
+@pytest.mark.parametrize("planner_cls", [OBBPlanner, TopDownOBBPlanner, CentroidPlanner])
 def test_baselines_produce_valid_top_down_grasps(planner_cls):
     bin_geometry = demo_bin()
     obj = _obj(1, (0.5, 0.0, 0.025))  # 4 cm across x, 6 cm across y
@@ -229,6 +235,88 @@ def test_baselines_produce_valid_top_down_grasps(planner_cls):
     # a box wider than the stroke both ways is refused as too wide
     wide = _obj(2, (0.5, 0.0, 0.025), scales=(0.05, 0.05, 0.02))
     assert planner.plan([wide], BASE, bin_geometry).rejections["too_wide"] > 0
+
+
+def test_cloud_box_holds_the_cloud_and_stands_on_the_floor():
+    """A cylinder lying on the floor, turned 30° about z: its cloud's box has the cylinder's
+    footprint (40 x 100 mm) and height, its long side along the axis, and holds every point."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("zy", [30, 90], degrees=True).as_matrix()
+    floor_z = float(demo_bin().T_world_bin[2, 3])
+    cyl = Superquadric(
+        np.array([0.02, 0.02, 0.05]), np.array([0.1, 1.0]), R, np.array([0.5, 0.0, floor_z + 0.02])
+    )
+    cloud = observed_cloud(cyl, np.random.default_rng(0), n=3000, noise=0.0)
+    box = cloud_box(cloud, demo_bin())
+    assert box is not None and np.allclose(box.shapes, 0.1)
+    assert np.sort(2.0 * box.scales[:2]) == pytest.approx([0.04, 0.10], abs=0.003)
+    assert box.translation[2] - box.scales[2] == pytest.approx(floor_z, abs=1e-9)
+    assert box.translation[2] + box.scales[2] == pytest.approx(floor_z + 0.04, abs=0.002)
+    long_side = box.rotation[:, int(np.argmax(box.scales[:2]))]
+    assert abs(long_side @ R[:, 2]) > 0.999
+    local = (cloud - box.translation) @ box.rotation
+    assert np.all(np.abs(local) <= box.scales + 1e-9)
+    # on another object's points 5 cm up, the box goes down to them, not to the floor
+    under = np.array([[0.5, 0.0, floor_z + 0.045], [0.9, 0.0, floor_z + 0.09]])  # 2nd: outside
+    raised = cloud_box(cloud + np.array([0.0, 0.0, 0.05]), demo_bin(), others=under)
+    assert raised.translation[2] - raised.scales[2] == pytest.approx(floor_z + 0.045)
+    # without a bin: down to the cloud's lowest point; NaN rows are dropped; < 3 points: none
+    free = cloud_box(np.vstack([cloud, np.full((4, 3), np.nan)]), None)
+    assert free.translation[2] - free.scales[2] == pytest.approx(cloud[:, 2].min())
+    assert cloud_box(cloud[:2], demo_bin()) is None
+
+
+def test_the_obb_baseline_plans_on_the_box_of_the_cloud_not_on_the_fitted_sq():
+    bin_geometry = demo_bin()
+    cfg = GraspPlannerConfig(exhaustive=True)
+    target = _obj(1, (0.5, 0.0, 0.025))
+    wrong = SceneObject(
+        1,
+        Superquadric(np.full(3, 0.01), np.ones(2), np.eye(3), np.array([0.42, 0.08, 0.05])),
+        target.cloud,
+    )
+    right_res = OBBPlanner(cfg).plan([target], BASE, bin_geometry)
+    wrong_res = OBBPlanner(cfg).plan([wrong], BASE, bin_geometry)
+    assert right_res.best is not None and len(right_res.ranked) == len(wrong_res.ranked)
+    for a, b in zip(right_res.ranked, wrong_res.ranked, strict=True):
+        np.testing.assert_allclose(a.T_world_tcp, b.T_world_tcp)
+    assert all(np.isnan(g.quality) for g in right_res.ranked)  # no quality gate
+    # an object with fewer than 3 cloud points has no box and gets no grasp
+    bare = SceneObject(2, target.sq, target.cloud[:2] + np.array([0.1, 0.0, 0.0]))
+    assert OBBPlanner(cfg).plan([bare], BASE, bin_geometry, targets=[2]).best is None
+
+
+def test_the_obb_baseline_closes_along_the_free_side_where_one_top_down_grasp_cannot():
+    """Slabs (instances) 4.5 cm either side of a 40 x 60 mm box along x: the one top-down
+    grasp of obb_top closes across the narrow x side and is blocked; the OBB planner samples
+    the box's other axis too and closes along y; the centroid planner turns its line off x."""
+    bin_geometry = demo_bin()
+    cfg = GraspPlannerConfig(exhaustive=True)
+    target = _obj(1, (0.5, 0.0, 0.025))
+    slabs = [
+        SceneObject(
+            k,
+            Superquadric(
+                np.array([0.003, 0.03, 0.023]), np.full(2, 0.1), np.eye(3), np.array([x, 0, 0.027])
+            ),
+            _patch(x),
+        )
+        for k, x in ((2, 0.545), (3, 0.455))
+    ]
+    objects = [target, *slabs]
+    res = OBBPlanner(cfg).plan(objects, BASE, bin_geometry, targets=[1])
+    assert res.best is not None and abs(res.best.T_world_tcp[1, 0]) > 0.95  # closes along y
+    _check_valid(res, objects, bin_geometry, cfg)  # against the true SQs too
+    top = TopDownOBBPlanner(cfg).plan(objects, BASE, bin_geometry, targets=[1])
+    assert top.best is None and top.rejections["collision_object"] > 0
+    turned = CentroidPlanner(cfg).plan(objects, BASE, bin_geometry, targets=[1])
+    assert turned.best is not None and abs(turned.best.T_world_tcp[0, 0]) < 0.9  # turned off x
+    assert turned.rejections["collision_object"] > 0
+    _check_valid(turned, objects, bin_geometry, cfg)
+    assert planner_class("obb") is OBBPlanner and planner_class("sq") is GraspPlanner
+    with pytest.raises(ValueError, match="planner must be one of"):
+        planner_class("mvbb")
 
 
 def test_grasps_that_open_the_fingers_fully_come_after_those_with_margin():
@@ -343,8 +431,8 @@ def test_grasps_turned_onto_a_box_s_edges_rank_after_the_square_ones():
 def test_baselines_rank_as_before_the_square_tier():
     """The baselines ignore the SQs: the square tier (measured on the SQ) is not theirs."""
     assert GraspPlanner.ranks_square_first
-    assert not OBBPlanner.ranks_square_first and not CentroidPlanner.ranks_square_first
-    planner = OBBPlanner(GraspPlannerConfig())
+    assert not TopDownOBBPlanner.ranks_square_first and not CentroidPlanner.ranks_square_first
+    planner = TopDownOBBPlanner(GraspPlannerConfig())
     np.testing.assert_array_equal(
         planner._tier(np.array([0.03, 0.08]), np.array([30.0, 0.0])), [0, 1]
     )

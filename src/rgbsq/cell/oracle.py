@@ -17,10 +17,11 @@ import numpy as np
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping import BinGeometry, GraspPlanner, PlanResult, SceneObject
+from rgbsq.planners import PLANNER_KINDS
 from rgbsq.sim.config import CellConfig
 from rgbsq.sq import Superquadric
 
-PLANNERS = ("sq", "obb", "centroid")
+PLANNERS = PLANNER_KINDS
 
 
 def make_planner(
@@ -30,21 +31,20 @@ def make_planner(
     finger_clearance: float | None = None,
     cloud_fallback: bool = True,
 ) -> GraspPlanner:
-    """The planner core of ``kind`` (sq | obb | centroid) with the given standoff and lift [m];
-    ``finger_clearance`` [m]: the config's (None = its default, 0 = no widening);
-    ``cloud_fallback``: the SQ planner's grasps read off the cloud of objects no SQ grasp
-    serves and that the fit makes a plate on the floor (:mod:`rgbsq.grasping.cloud_grasps`)."""
+    """The planner core of ``kind`` (one of :data:`rgbsq.planners.PLANNER_KINDS`) with the
+    given standoff and lift [m]; ``finger_clearance`` [m]: the config's (None = its default,
+    0 = no widening); ``cloud_fallback``: the SQ planner's grasps read off the cloud of
+    objects no SQ grasp serves and that the fit makes a plate on the floor
+    (:mod:`rgbsq.grasping.cloud_grasps`)."""
     from rgbsq.grasping import GraspPlannerConfig
-    from rgbsq.grasping.baselines import CentroidPlanner, OBBPlanner
+    from rgbsq.grasping.baselines import planner_class
 
-    classes = {"sq": GraspPlanner, "obb": OBBPlanner, "centroid": CentroidPlanner}
-    if kind not in classes:
-        raise InvalidInputError(f"planner must be one of {PLANNERS}, got {kind!r}")
+    cls = planner_class(kind)
     extra = {} if finger_clearance is None else {"finger_clearance": float(finger_clearance)}
     config = GraspPlannerConfig(
         standoff=standoff, lift=lift, cloud_fallback=bool(cloud_fallback), **extra
     )
-    return classes[kind](config)
+    return cls(config)
 
 
 def source_bin_geometry(cell: CellConfig) -> BinGeometry:

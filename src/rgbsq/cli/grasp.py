@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rgbsq.planners import PLANNER_KINDS
+
 
 @dataclass(frozen=True)
 class PlanInput:
@@ -156,7 +158,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     be = bench_subparsers().add_parser(
         "plan", help="grasp-planner latency per stage on the cell's fitted scenes"
     )
-    be.add_argument("--planner", default="sq", choices=("sq", "obb", "centroid"))
+    be.add_argument("--planner", default="sq", choices=PLANNER_KINDS)
     be.add_argument(
         "--scene",
         default="cell",

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from rgbsq.planners import PLANNER_KINDS
+
 
 def _root() -> Path:
     here = Path(__file__).resolve().parents[3]
@@ -21,7 +23,7 @@ def _add_options(p: argparse.ArgumentParser, scenes: int) -> None:
     p.add_argument("--max-objects", type=int, default=15)
     p.add_argument("--depth-noise", choices=("ideal", "tof", "mono"), default="ideal")
     p.add_argument("--masks", choices=("geometric", "ground_truth", "sam2"), default="geometric")
-    p.add_argument("--planner", choices=("sq", "obb", "centroid"), default="sq")
+    p.add_argument("--planner", choices=PLANNER_KINDS, default="sq")
     p.add_argument(
         "--mode",
         choices=("auto", "graph", "oracle"),

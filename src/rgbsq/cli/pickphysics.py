@@ -7,6 +7,8 @@ import argparse
 import json
 import sys
 
+from rgbsq.planners import PLANNER_KINDS
+
 
 def _run(args) -> int:
     from rgbsq.evaluation.inprocess import PickPhysicsOptions, run_pick_physics
@@ -74,7 +76,7 @@ def register(sub) -> None:
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)
-    p.add_argument("--planner", choices=("sq", "obb", "centroid"), default="sq")
+    p.add_argument("--planner", choices=PLANNER_KINDS, default="sq")
     p.add_argument("--max-attempts", type=int, default=25, help="picks per scene")
     p.add_argument(
         "--max-pushes", type=int, default=3,

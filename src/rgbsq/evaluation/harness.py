@@ -26,6 +26,7 @@ from rgbsq.cell.attribution import target_object_name
 from rgbsq.cell.records import read_records
 from rgbsq.errors import ConfigError
 from rgbsq.evaluation.metrics import overall, picks_by_object, picks_by_source, scene_figures
+from rgbsq.planners import PLANNER_KINDS
 
 GRAPH_NODES = (
     ("rgbsq_perception", "depth_mask_node"),
@@ -69,7 +70,7 @@ class EvalOptions:
         checks = {
             "depth_noise": ("ideal", "tof", "mono"),
             "masks": ("geometric", "ground_truth", "sam2"),
-            "planner": ("sq", "obb", "centroid"),
+            "planner": PLANNER_KINDS,
             "mode": ("graph", "oracle", "auto"),
         }
         for name, allowed in checks.items():

@@ -1,28 +1,124 @@
-"""Baseline planners that ignore the superquadrics (same interface and checks as GraspPlanner).
+"""Baseline planners that ignore the fitted superquadrics (same interface and checks as
+GraspPlanner).
 
-* :class:`OBBPlanner`: the minimum-area rectangle of the cloud's horizontal projection (the
-  oriented bounding box about world z); a top-down grasp at its centre, closing across its
-  smaller side.
-* :class:`CentroidPlanner`: a top-down grasp at the cloud's centroid, closing across the cloud's
-  principal horizontal axis (i.e. along the minor axis of the xy covariance), with the cloud's
-  extent along the closing axis as width.
+* :class:`OBBPlanner`: each object is its cloud's oriented bounding box
+  (:func:`cloud_box`: the minimum-area rectangle of the cloud's horizontal projection, from the
+  cloud's top down to what supports it: the bin floor or another object's cloud), and the SQ
+  planner's pipeline runs on those boxes instead of the fitted SQs: grasps sampled across the
+  box's axes
+  (:func:`rgbsq.grasping.sampling.sample_sq_grasps`), every box and cloud an obstacle, the
+  same ranking, cloud check and reach. What it leaves out is what the SQ adds: the shape
+  (round sections, fitted extents, the hidden side of a lying object), the quality gate (no
+  fit quality exists for a box) and the cloud fallback.
+* :class:`TopDownOBBPlanner` (``obb_top``, the ``obb`` baseline before 2026-12-21): one
+  top-down grasp at the centre of that rectangle, closing across its smaller side.
+* :class:`CentroidPlanner`: top-down grasps at the cloud's centroid, closing across the cloud's
+  principal horizontal axis (i.e. along the minor axis of the xy covariance) first, then turned
+  from it in 15° steps (12 directions; before 2026-12-21 the first one only), each with the
+  cloud's extent along its closing axis as width.
 
-Both place the TCP ``min(h / 2, palm_behind − palm_clearance)`` below the top of the cloud
-(h: cloud top above the bin floor, or the cloud's height without a bin), keep the fingertips
-``palm_clearance`` above the floor, and add ``n_depths − 1`` shallower variants. Their planning
-scene holds the bin and every object's cloud voxels (no SQs), and no quality gate applies.
+The two top-down planners rank their lines by how far they turn from the first one (after the
+top-down score and the centre distance), and place the TCP ``min(h / 2, palm_behind −
+palm_clearance)`` below the top of the cloud (h: cloud top above the bin floor, or the cloud's
+height without a bin), keep the fingertips ``palm_clearance`` above the floor, and add
+``n_depths − 1`` shallower variants.
+Their planning scene holds the bin and every object's cloud voxels (no SQs). No baseline has a
+quality gate.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.cloud_grasps import min_area_rectangle, top_down_stack
-from rgbsq.grasping.planner import GraspPlanner
+from rgbsq.grasping.planner import GraspPlanner, as_scene_objects
 from rgbsq.grasping.sampling import CandidateSet
-from rgbsq.grasping.types import BinGeometry, SceneObject
+from rgbsq.grasping.types import BinGeometry, PlanResult, SceneObject
+from rgbsq.planners import PLANNER_KINDS
+from rgbsq.sq import Superquadric
+from rgbsq.sq.superquadric import SCALE_MIN, SHAPE_MIN
+
+
+def _no_quality_gate(cands: CandidateSet) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Every candidate passes with quality NaN."""
+    return np.ones(len(cands), dtype=bool), np.full(len(cands), np.nan), []
+
+
+def cloud_box(
+    cloud: np.ndarray, bin_geometry: BinGeometry | None, others: np.ndarray | None = None
+) -> Superquadric | None:
+    """The gravity-aligned oriented bounding box of an object's cloud (N, 3) [m, world], as a
+    box-shaped SQ (both exponents 0.1), or None for fewer than 3 finite points.
+
+    Footprint: the minimum-area rectangle of the cloud's horizontal projection. Height: from
+    the cloud's highest point down to what supports it, as a height map assumes (the camera
+    sees only the top; what lies under it is taken as solid): the highest of the ``others``
+    points (M, 3) [m, world; the other objects' clouds] inside the footprint and below the
+    cloud, else the bin floor, else (no bin) the cloud's lowest point. Each semi-axis is at
+    least ``SCALE_MIN``.
+    """
+    pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 3:
+        return None
+    centre, sides, ext = min_area_rectangle(pts[:, :2])
+    top, lowest = float(pts[:, 2].max()), float(pts[:, 2].min())
+    bottom = lowest if bin_geometry is None else float(bin_geometry.T_world_bin[2, 3])
+    if others is not None and len(others):
+        below = np.asarray(others, dtype=float).reshape(-1, 3)
+        below = below[np.all(np.isfinite(below), axis=1) & (below[:, 2] < lowest)]
+        local = (below[:, :2] - centre) @ sides.T
+        inside = np.all(np.abs(local) <= 0.5 * ext, axis=1)
+        if np.any(inside):
+            bottom = max(bottom, float(below[inside, 2].max()))
+    bottom = min(bottom, lowest)
+    x, y = np.append(sides[0], 0.0), np.append(sides[1], 0.0)
+    R = np.column_stack([x, y, np.cross(x, y)])
+    scales = np.maximum(0.5 * np.array([ext[0], ext[1], top - bottom]), SCALE_MIN)
+    t = np.array([centre[0], centre[1], 0.5 * (top + bottom)])
+    return Superquadric(scales, np.full(2, SHAPE_MIN), R, t)
+
+
+class OBBPlanner(GraspPlanner):
+    """The SQ planner's pipeline on each cloud's bounding box (:func:`cloud_box`) instead of
+    the fitted SQ; no quality gate, no cloud fallback."""
+
+    name = "obb"
+    offers_cloud_fallback = False
+
+    def quality(
+        self, objects: Sequence[SceneObject], cands: CandidateSet
+    ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """No fit quality exists for a box: every candidate passes with quality NaN."""
+        return _no_quality_gate(cands)
+
+    def plan(
+        self,
+        scene: Sequence[SceneObject | tuple],
+        T_world_base: np.ndarray | None,
+        bin_geometry: BinGeometry | None,
+        q_seed: np.ndarray | None = None,
+        targets: Iterable[int] | None = None,
+        unsegmented: np.ndarray | None = None,
+    ) -> PlanResult:
+        """:meth:`GraspPlanner.plan` with each object's SQ replaced by its cloud's box; an
+        object with fewer than 3 cloud points has no box and is left out of the scene."""
+        if bin_geometry is not None and not isinstance(bin_geometry, BinGeometry):
+            raise InvalidInputError(
+                f"bin_geometry must be a BinGeometry or None, got {type(bin_geometry).__name__}"
+            )
+        objects = as_scene_objects(scene)
+        boxed = []
+        for k, o in enumerate(objects):
+            others = [p.cloud for j, p in enumerate(objects) if j != k]
+            box = cloud_box(o.cloud, bin_geometry, np.concatenate(others) if others else None)
+            if box is not None:
+                boxed.append(dataclasses.replace(o, sq=box, quality=None))
+        return super().plan(boxed, T_world_base, bin_geometry, q_seed, targets, unsegmented)
 
 
 class _TopDownBaseline(GraspPlanner):
@@ -30,8 +126,9 @@ class _TopDownBaseline(GraspPlanner):
     offers_cloud_fallback = False
     ranks_square_first = False
 
-    def _line(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """(grasp centre xy (2,), closing direction xy (2,), width [m])."""
+    def _lines(self, cloud: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+        """Closing lines, best first: (grasp centre xy (2,), closing direction xy (2,),
+        width [m], turn from the first line [deg])."""
         raise NotImplementedError
 
     def generate(
@@ -42,9 +139,8 @@ class _TopDownBaseline(GraspPlanner):
         for o in objects:
             if len(o.cloud) < 3:
                 continue
-            centre, d, width = self._line(o.cloud)
             bottom = float(o.cloud[:, 2].min()) if floor_z is None else floor_z
-            sets.append(
+            sets += [
                 top_down_stack(
                     centre,
                     d,
@@ -55,38 +151,62 @@ class _TopDownBaseline(GraspPlanner):
                     o.cloud.mean(axis=0),
                     o.instance_id,
                     self.config,
+                    turn,
                 )
-            )
+                for centre, d, width, turn in self._lines(o.cloud)
+            ]
         return CandidateSet.concatenate(sets)
 
     def quality(
         self, objects: Sequence[SceneObject], cands: CandidateSet
     ) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """No SQ, no quality gate: every candidate passes with quality NaN."""
-        return np.ones(len(cands), dtype=bool), np.full(len(cands), np.nan), []
+        return _no_quality_gate(cands)
 
 
-class OBBPlanner(_TopDownBaseline):
+class TopDownOBBPlanner(_TopDownBaseline):
     """Top-down grasp across the smaller side of the cloud's horizontal oriented bounding box."""
 
-    name = "obb"
+    name = "obb_top"
 
-    def _line(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    def _lines(self, cloud: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
         centre, axes, ext = min_area_rectangle(cloud[:, :2])
         k = int(np.argmin(ext))
-        return centre, axes[k], float(ext[k])
+        return [(centre, axes[k], float(ext[k]), 0.0)]
 
 
 class CentroidPlanner(_TopDownBaseline):
-    """Top-down grasp at the cloud centroid, closing across its principal horizontal axis."""
+    """Top-down grasps at the cloud centroid: closing across its principal horizontal axis
+    first, then turned from it by ``turns_deg`` (``±15°`` steps up to along the axis, 12
+    directions), each as wide as the cloud reaches from the centroid along it (twice the
+    larger side). The turns come after the principal one in the ranking (its misalignment
+    tie-break); a pick blocked across the axis can still close the other way."""
 
     name = "centroid"
+    turns_deg: tuple[float, ...] = (0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90)
 
-    def _line(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    def _lines(self, cloud: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
         xy = cloud[:, :2]
         centre = xy.mean(axis=0)
         _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
-        d = vecs[:, 0]  # smallest variance: perpendicular to the principal axis
-        proj = (xy - centre) @ d
-        half = float(max(proj.max(), -proj.min()))
-        return centre, d, 2.0 * half
+        d0 = vecs[:, 0]  # smallest variance: perpendicular to the principal axis
+        out = []
+        for turn in self.turns_deg:
+            c, s = np.cos(np.radians(turn)), np.sin(np.radians(turn))
+            d = np.array([c * d0[0] - s * d0[1], s * d0[0] + c * d0[1]])
+            proj = (xy - centre) @ d
+            out.append((centre, d, 2.0 * float(max(proj.max(), -proj.min())), float(turn)))
+        return out
+
+
+def planner_class(kind: str) -> type[GraspPlanner]:
+    """The planner class named ``kind`` (one of :data:`rgbsq.planners.PLANNER_KINDS`)."""
+    classes: dict[str, type[GraspPlanner]] = {
+        "sq": GraspPlanner,
+        "obb": OBBPlanner,
+        "obb_top": TopDownOBBPlanner,
+        "centroid": CentroidPlanner,
+    }
+    if kind not in classes:
+        raise InvalidInputError(f"planner must be one of {PLANNER_KINDS}, got {kind!r}")
+    return classes[kind]

@@ -274,8 +274,13 @@ class GraspPlanner:
 
         t = time.perf_counter()
         # inside a tie group, grasps that open the fingers fully (width within opening_margin
-        # of the stroke) or close turned off the faces come last (_tier, rgbsq.grasping.ranking)
-        turn = contact_misalignment_deg(cands, {o.instance_id: o.sq for o in target_objs})
+        # of the stroke) or close turned off the faces come last (_tier, rgbsq.grasping.ranking);
+        # a sampler that knows how far its lines turn (the baselines') says so itself
+        turn = (
+            cands.turn_deg
+            if cands.turn_deg is not None
+            else contact_misalignment_deg(cands, {o.instance_id: o.sq for o in target_objs})
+        )
         tier = self._tier(cands.width, turn)
         order = keep[
             rank(

@@ -72,7 +72,12 @@ from rgbsq.cell.retry import FailedGrasp, untried_first
 from rgbsq.errors import ConfigError, RgbsqError
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import ur5e
-from rgbsq.rosconv import image_to_numpy, msg_to_superquadric, pose_to_matrix
+from rgbsq.rosconv import (
+    finite_xyz_or_empty,
+    image_to_numpy,
+    msg_to_superquadric,
+    pose_to_matrix,
+)
 from rgbsq.sim.config import CellConfig
 from rgbsq_grasping.action_client import RaceFreeActionClient
 from rgbsq_grasping.joint_state_listener import JointStateListener
@@ -121,7 +126,9 @@ class PlanAnswer:
     planning [s]; stages: the finer stage breakdown {"perception/masks": s, ...};
     requested: time.monotonic() when the request was sent [s]; prefetched: it was sent during
     the previous pick's place (plan_while_placing); wait_s: how long the round waited for it,
-    from the round's start (in simulation this includes reading the true SQs) [s].
+    from the round's start (in simulation this includes reading the true SQs) [s];
+    unsegmented: (N, 3) world [m], the bin content in no instance the plan avoided (pushes
+    avoid it too; empty with the oracle or when the planner keeps none).
     """
 
     success: bool
@@ -134,6 +141,7 @@ class PlanAnswer:
     requested: float
     prefetched: bool = False
     wait_s: float = 0.0
+    unsegmented: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
 
 
 def _frange(low: float, high: float) -> list[FloatingPointRange]:
@@ -838,6 +846,7 @@ class CellController(Node):
             requested,
             prefetched=prefetched,
             wait_s=wall,
+            unsegmented=finite_xyz_or_empty(response.unsegmented),
         )
 
     def _start_prefetch(self) -> None:
@@ -1014,7 +1023,7 @@ class CellController(Node):
             return PickRecord(round_id, 0, {}, timings, "no_grasp", message, (), extra)
         if not ok:
             if scene and self._pushes_in_a_row < self.p("max_pushes_in_a_row"):
-                pushed = self._push(round_id, scene, timings, extra, counts)
+                pushed = self._push(round_id, scene, answer.unsegmented, timings, extra, counts)
                 if pushed is not None:
                     self._pushes_in_a_row += 1
                     return pushed
@@ -1083,9 +1092,18 @@ class CellController(Node):
             round_id, int(instance), grasp, timings, outcome, reason, tuple(scene), extra
         )
 
-    def _push(self, round_id: int, scene: list[dict], timings: dict, extra: dict, counts):
-        """No grasp left: plan a push on the fitted SQs (:mod:`rgbsq.grasping.push`) and run
-        the first reachable one; its PickRecord ("pushed"), or None when none can be done."""
+    def _push(
+        self,
+        round_id: int,
+        scene: list[dict],
+        unsegmented: np.ndarray,
+        timings: dict,
+        extra: dict,
+        counts,
+    ):
+        """No grasp left: plan a push on the fitted SQs and the unsegmented bin content
+        (:mod:`rgbsq.grasping.push`) and run the first reachable one; its PickRecord
+        ("pushed"), or None when none can be done."""
         from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
         from rgbsq.cell.push_motion import plan_push_motion
         from rgbsq.grasping import SceneObject
@@ -1102,7 +1120,8 @@ class CellController(Node):
             objects.append(SceneObject(int(d["instance_id"]), sq, visible_cloud(sq, camera)))
         t0 = time.perf_counter()
         candidates = fresh_pushes_first(
-            push_candidates(objects, source_bin_geometry(self.cell)), self._streak_pushes
+            push_candidates(objects, source_bin_geometry(self.cell), unsegmented=unsegmented),
+            self._streak_pushes,
         )
         q, _ = self._current()
         for push in candidates:

@@ -38,10 +38,12 @@ from rgbsq.grasping.scene_assembly import (
 from rgbsq.planners import PLANNER_KINDS
 from rgbsq.robot import ur5e
 from rgbsq.rosconv import (
+    finite_xyz_or_empty,
     matrix_to_pose,
     msg_to_superquadric,
     pointcloud2_to_xyz,
     transform_msg_to_matrix,
+    xyz_to_pointcloud2,
 )
 from rgbsq.rosconv.markers import grasp_markers
 from rgbsq.sim.config import CellConfig
@@ -67,15 +69,6 @@ def candidate_to_msg(candidate, header: Header) -> GraspCandidate:
     msg.target_instance_id = int(candidate.instance_id)
     msg.source = str(candidate.source)
     return msg
-
-
-def _xyz_or_empty(cloud) -> np.ndarray:
-    """Points (N, 3) float of a PointCloud2; (0, 3) for an empty one (also one without fields:
-    a detection from a perception node that fills no unsegmented cloud)."""
-    if cloud.width * cloud.height == 0:
-        return np.zeros((0, 3))
-    points = pointcloud2_to_xyz(cloud).astype(float)
-    return points[np.all(np.isfinite(points), axis=1)]
 
 
 def _detail(parent: str, stages) -> list[StageTiming]:
@@ -444,7 +437,10 @@ class GraspPlannerNode(Node):
         targets = [i for i in wanted if i in measured]
         unsegmented = None
         if self.get_parameter("unsegmented_obstacles").value:
-            unsegmented = transform_points(T_world_camera, _xyz_or_empty(clouds.unsegmented))
+            unsegmented = transform_points(T_world_camera, finite_xyz_or_empty(clouds.unsegmented))
+            response.unsegmented = xyz_to_pointcloud2(
+                unsegmented, Header(stamp=clouds.header.stamp, frame_id=self.world_frame)
+            )
         result = self.planner.plan(
             objects,
             self.T_world_base,

@@ -24,7 +24,7 @@ from std_msgs.msg import Header
 
 from rgbsq.graph import NodeSpec
 from rgbsq.perception.sim_frames import cell_frames
-from rgbsq.rosconv import msg_to_superquadric, numpy_to_image
+from rgbsq.rosconv import finite_xyz_or_empty, msg_to_superquadric, numpy_to_image
 from rgbsq.sim.cell import Cell
 from rgbsq.sim.config import CellConfig
 from rgbsq_msgs.msg import SuperquadricArray
@@ -120,6 +120,11 @@ def test_three_nodes_exchange_topics_and_chained_services_and_stop_cleanly(
         assert 0.0 < response.grasp.width <= 0.085
         assert response.grasp.source in ("sq", "cloud")
         assert {g.source for g in response.alternatives} <= {"sq", "cloud"}
+        # the bin content in no instance comes back in the world frame, for the pushes
+        assert response.unsegmented.header.frame_id == "world"
+        loose = finite_xyz_or_empty(response.unsegmented)
+        bin_centre = CellConfig().source_bin.T_world_bin[:3, 3]
+        assert np.all(np.abs(loose[:, :2] - bin_centre[:2]) < 0.25)
     finally:
         stop.set()
         camera.join()

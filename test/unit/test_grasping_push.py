@@ -82,6 +82,48 @@ def test_two_touching_cans_are_pushed_apart():
     assert pushes[1].walls == ("obj/2",) and pushes[2].walls == ("obj/1",)
 
 
+def _missed_box(x: float, y: float, half: float = 0.02, height: float = 0.06) -> np.ndarray:
+    """Points (N, 3) of the visible top and sides of a box no instance holds (2 mm grid)."""
+    g = np.arange(-half, half + 1e-9, 0.002)
+    zs = np.arange(0.004, height + 1e-9, 0.002)
+    top = np.stack(np.meshgrid(g, g, [height], indexing="ij"), axis=-1).reshape(-1, 3)
+    sides = [
+        np.stack(np.meshgrid([s * half], g, zs, indexing="ij"), axis=-1).reshape(-1, 3)
+        for s in (-1, 1)
+    ] + [
+        np.stack(np.meshgrid(g, [s * half], zs, indexing="ij"), axis=-1).reshape(-1, 3)
+        for s in (-1, 1)
+    ]
+    return np.concatenate([top, *sides]) + np.array([x, y, 0.0])
+
+
+def test_unsegmented_content_is_a_neighbour_the_push_keeps_clear_of():
+    """A can against the y+ wall is pushed straight away from it; a box the masks missed
+    lying 4 cm in that direction stops that drag: the push shortens so that the can stays
+    clear of the box. A can in the open beside a missed box is pushed
+    away from the box rather than nudged to the centre."""
+    can = _lying_can(0.0, 0.15 - 0.033 - 0.001)
+    (free,) = push_candidates(_objects(can), BIN)
+    np.testing.assert_allclose(free.direction, [0.0, -1.0, 0.0], atol=1e-9)
+    assert free.distance == pytest.approx(PushConfig().distance)
+    box = _missed_box(0.0, 0.15 - 0.066 - 0.04 - 0.02)  # its near side 4 cm from the can
+    (push,) = push_candidates(_objects(can), BIN, unsegmented=box)
+    assert push.walls == ("bin/wall_y+",)  # the box is not near: it only limits the drag
+    moved = can.sample_surface(500, rng=np.random.default_rng(0)) + push.distance * push.direction
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(box).query(moved)[0].min() >= 0.003
+    assert push.distance < free.distance
+    # NaN rows are dropped: the same push as without the box
+    (nan,) = push_candidates(_objects(can), BIN, unsegmented=np.full((3, 3), np.nan))
+    np.testing.assert_allclose(nan.T_world_start, free.T_world_start)
+    # in the open, 1 cm from a missed box on its y+ side: pushed along -y, not nudged
+    open_can = _lying_can(0.05, 0.0)
+    beside = _missed_box(0.05, 0.033 + 0.01 + 0.02)
+    (away,) = push_candidates(_objects(open_can), BIN, unsegmented=beside)
+    assert away.walls == ("unsegmented",) and away.direction[1] < -0.9
+
+
 def test_can_wedged_between_opposite_walls_gets_no_push():
     narrow = BinGeometry(np.eye(4), inner_size=(0.40, 0.067, 0.15))
     assert push_candidates(_objects(_lying_can(0.0, 0.0)), narrow) == []

@@ -9,7 +9,10 @@ millimetres into it and drag it horizontally away from the wall(s) it touches (a
 rolls, a box slides on the friction of the pads), then retreat straight up. Every pose is
 checked in the same planning scene as a grasp (the closed gripper may touch only the target with
 its fingers; palm and wrist touch nothing; bin walls and other objects stay clear along the
-vertical approach, the drag and the lift), so a push never runs the palm into a wall.
+vertical approach, the drag and the lift), so a push never runs the palm into a wall. The bin
+content no instance holds (:mod:`rgbsq.perception.unsegmented`), where given, is in that scene
+as it is for a grasp, and the target must not be dragged into it either: a push cannot drive
+an object into one the masks missed.
 
 Nothing here attaches the object to the gripper: it moves only by contact and friction.
 """
@@ -28,6 +31,10 @@ from rgbsq.grasping.config import GraspPlannerConfig, _check_range
 from rgbsq.grasping.planner import build_scene
 from rgbsq.grasping.ranking import flagged_last
 from rgbsq.grasping.types import BinGeometry, SceneObject
+from rgbsq.grasping.unsegmented import unsegmented_owners
+
+#: the name, in :attr:`PushCandidate.walls`, of unsegmented bin content near the target
+UNSEGMENTED_NEAR = "unsegmented"
 
 
 @dataclass(frozen=True)
@@ -100,7 +107,8 @@ class PushCandidate:
         (z = approach, down, possibly leaning); T_world_end: (4, 4) the same after the drag.
     direction: (3,) unit horizontal drag direction; distance [m]; wall_gap: the target's
     smallest gap to a wall or neighbour before the push [m]; walls: names of the walls
-    (``bin/wall_x+`` …) and neighbours (``obj/<id>``) it is near.
+    (``bin/wall_x+`` …), neighbours (``obj/<id>``) and unsegmented content
+    (:data:`UNSEGMENTED_NEAR`) it is near.
     """
 
     instance_id: int
@@ -272,6 +280,7 @@ def push_candidates(
     planner_config: GraspPlannerConfig | None = None,
     config: PushConfig | None = None,
     targets: Sequence[int] | None = None,
+    unsegmented: np.ndarray | None = None,
 ) -> list[PushCandidate]:
     """Collision-free pushes, at most one per object that lies within ``wall_gap`` of a wall or
     a neighbour, most cramped first; when there is none, nudges of the objects in the open
@@ -281,14 +290,27 @@ def push_candidates(
     neighbours); the object, moved by the drag, must stay inside the bin and clear of the
     other objects (else 1/2 and then 3/10 of ``distance`` are tried). objects: the scene (SQs
     and clouds in the world frame, as for the grasp planner); targets: instance ids allowed as
-    targets (default: all).
+    targets (default: all). unsegmented: (N, 3) [m, world] the bin content in no instance, as
+    for :meth:`rgbsq.grasping.GraspPlanner.plan`: an obstacle to the gripper, and what does not
+    belong to the target (:func:`rgbsq.grasping.unsegmented.unsegmented_owners`) is a
+    neighbour it is pushed away from and must not be dragged into; NaN rows are dropped.
     Reachability is not checked here: the caller's motion planner tries them in order.
     """
     pcfg = planner_config or GraspPlannerConfig()
     cfg = config or PushConfig()
     g = pcfg.gripper
     objects = list(objects)
-    scene = build_scene(objects, bin_geometry, pcfg)
+    loose = np.zeros((0, 3)) if unsegmented is None else np.asarray(unsegmented, dtype=float)
+    loose = loose.reshape(-1, 3)
+    loose = loose[np.all(np.isfinite(loose), axis=1)]
+    scene = build_scene(objects, bin_geometry, pcfg, unsegmented=loose)
+    owner = unsegmented_owners(
+        loose,
+        [o.sq for o in objects],
+        pcfg.voxel_size,
+        pcfg.unsegmented_attach,
+        pcfg.unsegmented_over_margin,
+    )
     R_bin = bin_geometry.T_world_bin[:3, :3]
     floor_z = float(bin_geometry.T_world_bin[2, 3])
     allowed = None if targets is None else {int(t) for t in targets}
@@ -296,11 +318,13 @@ def push_candidates(
     samples = {o.instance_id: o.sq.sample_surface(cfg.n_surface_samples, rng=rng) for o in objects}
     found: list[PushCandidate] = []
     open_objects = []  # (object, samples, smallest gap, neighbour tree) with nothing near
-    for obj in objects:
+    for k, obj in enumerate(objects):
         if allowed is not None and obj.instance_id not in allowed:
             continue
         pts = samples[obj.instance_id]
         others = [(f"obj/{i}", p) for i, p in samples.items() if i != obj.instance_id]
+        if np.any(owner != k):
+            others.append((UNSEGMENTED_NEAR, loose[owner != k]))
         dirs, gap, near = _directions(pts, wall_gaps(pts, bin_geometry), others, R_bin, cfg)
         floor_of_object = float(pts[:, 2].min()) + 0.005
         lateral = [p[p[:, 2] > floor_of_object] for _, p in others]

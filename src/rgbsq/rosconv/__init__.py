@@ -6,12 +6,17 @@ is tested without a running graph. Importing it needs the built workspace on the
 """
 
 from rgbsq.rosconv.images import image_to_numpy, numpy_to_image
-from rgbsq.rosconv.pointcloud import pointcloud2_to_xyz, xyz_to_pointcloud2
+from rgbsq.rosconv.pointcloud import (
+    finite_xyz_or_empty,
+    pointcloud2_to_xyz,
+    xyz_to_pointcloud2,
+)
 from rgbsq.rosconv.poses import matrix_to_pose, pose_to_matrix, transform_msg_to_matrix
 from rgbsq.rosconv.superquadrics import msg_to_superquadric, superquadric_to_msg
 from rgbsq.rosconv.time import stamp_to_seconds
 
 __all__ = [
+    "finite_xyz_or_empty",
     "image_to_numpy",
     "matrix_to_pose",
     "msg_to_superquadric",

@@ -72,3 +72,13 @@ def pointcloud2_to_xyz(msg: PointCloud2) -> np.ndarray:
     rows = rows.reshape(msg.height, msg.row_step)[:, : msg.point_step * msg.width]
     structured = np.ascontiguousarray(rows).reshape(-1).view(dtype)
     return np.stack([structured[c].astype(np.float32) for c in "xyz"], axis=1)
+
+
+def finite_xyz_or_empty(msg: PointCloud2) -> np.ndarray:
+    """Finite points (N, 3) float64 of a PointCloud2; (0, 3) for an empty one, also one
+    without fields (an optional cloud a sender left unfilled, e.g. a detection with no
+    unsegmented content)."""
+    if msg.width * msg.height == 0:
+        return np.zeros((0, 3))
+    points = pointcloud2_to_xyz(msg).astype(float)
+    return points[np.all(np.isfinite(points), axis=1)]

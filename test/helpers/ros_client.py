@@ -19,6 +19,7 @@ class RosTestClient:
         self.node = Node(name, context=context)
         self.executor = MultiThreadedExecutor(num_threads=2, context=context)
         self.executor.add_node(self.node)
+        self._action_clients: dict[tuple[type, str], RaceFreeActionClient] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, args=(context,), daemon=True)
         self._thread.start()
@@ -66,23 +67,31 @@ class RosTestClient:
             self.node.destroy_client(client)
 
     def send_goal(self, action_type, name: str, goal, timeout_s: float = 60.0, feedback=None):
-        """Returns (accepted, status, result)."""
-        client = RaceFreeActionClient(self.node, action_type, name)
-        try:
-            if not client.wait_for_server(timeout_sec=timeout_s):
-                raise TimeoutError(f"action {name} not available within {timeout_s} s")
-            goal_future = client.send_goal_async(goal, feedback_callback=feedback)
-            handle = _wait(goal_future, timeout_s, f"goal response of {name}")
-            if not handle.accepted:
-                return False, None, None
-            result = _wait(handle.get_result_async(), timeout_s, f"result of {name}")
-            return True, result.status, result.result
-        finally:
-            client.destroy()
+        """Returns (accepted, status, result).
+
+        One action client per action, kept until :meth:`close`, as a node keeps its clients: a
+        client made afresh for each goal sees the server at once (``wait_for_server``) while
+        the server may not have matched the new client's response reader yet, and under load
+        a goal response (a rejection, sent right away) was lost that way (no response within
+        60 s in a fresh-clone CI run)."""
+        client = self._action_clients.get((action_type, name))
+        if client is None:
+            client = RaceFreeActionClient(self.node, action_type, name)
+            self._action_clients[(action_type, name)] = client
+        if not client.wait_for_server(timeout_sec=timeout_s):
+            raise TimeoutError(f"action {name} not available within {timeout_s} s")
+        goal_future = client.send_goal_async(goal, feedback_callback=feedback)
+        handle = _wait(goal_future, timeout_s, f"goal response of {name}")
+        if not handle.accepted:
+            return False, None, None
+        result = _wait(handle.get_result_async(), timeout_s, f"result of {name}")
+        return True, result.status, result.result
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
+        for client in self._action_clients.values():
+            client.destroy()
         self.executor.shutdown()
         self.node.destroy_node()
 

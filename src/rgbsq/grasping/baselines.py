@@ -5,11 +5,10 @@ GraspPlanner).
   (:func:`cloud_box`: the minimum-area rectangle of the cloud's horizontal projection, from the
   cloud's top down to what supports it: the bin floor or another object's cloud), and the SQ
   planner's pipeline runs on those boxes instead of the fitted SQs: grasps sampled across the
-  box's axes
-  (:func:`rgbsq.grasping.sampling.sample_sq_grasps`), every box and cloud an obstacle, the
-  same ranking, cloud check and reach. What it leaves out is what the SQ adds: the shape
-  (round sections, fitted extents, the hidden side of a lying object), the quality gate (no
-  fit quality exists for a box) and the cloud fallback.
+  box's axes (:func:`rgbsq.grasping.sampling.sample_sq_grasps`), every box and cloud an
+  obstacle, the same ranking, cloud check and reach. What it leaves out is what the SQ adds:
+  the shape (round sections, fitted extents, the hidden side of a lying object), the quality
+  gate (no fit quality exists for a box) and the cloud fallback.
 * :class:`TopDownOBBPlanner` (``obb_top``, the ``obb`` baseline before 2026-12-21): one
   top-down grasp at the centre of that rectangle, closing across its smaller side.
 * :class:`CentroidPlanner`: top-down grasps at the cloud's centroid, closing across the cloud's
@@ -21,9 +20,8 @@ The two top-down planners rank their lines by how far they turn from the first o
 top-down score and the centre distance), and place the TCP ``min(h / 2, palm_behind −
 palm_clearance)`` below the top of the cloud (h: cloud top above the bin floor, or the cloud's
 height without a bin), keep the fingertips ``palm_clearance`` above the floor, and add
-``n_depths − 1`` shallower variants.
-Their planning scene holds the bin and every object's cloud voxels (no SQs). No baseline has a
-quality gate.
+``n_depths − 1`` shallower variants. Their planning scene holds the bin and every object's
+cloud voxels (no SQs). No baseline has a quality gate.
 """
 
 from __future__ import annotations
@@ -178,9 +176,9 @@ class TopDownOBBPlanner(_TopDownBaseline):
 class CentroidPlanner(_TopDownBaseline):
     """Top-down grasps at the cloud centroid: closing across its principal horizontal axis
     first, then turned from it by ``turns_deg`` (``±15°`` steps up to along the axis, 12
-    directions), each as wide as the cloud reaches from the centroid along it (twice the
-    larger side). The turns come after the principal one in the ranking (its misalignment
-    tie-break); a pick blocked across the axis can still close the other way."""
+    directions), each opening twice as wide as the cloud reaches from the centroid along it.
+    Among grasps of equal score and centre distance, the less turned ones rank first (the
+    misalignment tie-break); a pick blocked across the axis can still close another way."""
 
     name = "centroid"
     turns_deg: tuple[float, ...] = (0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90)

@@ -44,7 +44,7 @@ from rgbsq.grasping.types import (
     SceneObject,
     SurfaceQuality,
 )
-from rgbsq.grasping.unsegmented import unsegmented_owners
+from rgbsq.grasping.unsegmented import finite_points, unsegmented_owners
 from rgbsq.robot.gripper import T_TOOL0_TCP
 from rgbsq.sq import Superquadric
 
@@ -74,6 +74,21 @@ def contact_misalignment_deg(cands: CandidateSet, sqs: dict[int, Superquadric]) 
         cos = np.abs(np.einsum("kij,kj->ki", n, x[sel])).min(axis=1)
         out[sel] = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
     return out
+
+
+def owners_of_unsegmented(
+    points: np.ndarray, objects: Sequence[SceneObject], cfg: GraspPlannerConfig
+) -> np.ndarray:
+    """(N,) index into ``objects`` of the object each unsegmented point (N, 3) world [m]
+    belongs to, -1 for none (:func:`rgbsq.grasping.unsegmented.unsegmented_owners` with the
+    config's voxel size, attach distance and over margin)."""
+    return unsegmented_owners(
+        points,
+        [o.sq for o in objects],
+        cfg.voxel_size,
+        cfg.unsegmented_attach,
+        cfg.unsegmented_over_margin,
+    )
 
 
 #: planning-scene name of the bin content in no instance (see :func:`build_scene`)
@@ -109,13 +124,7 @@ def build_scene(
         )
     if unsegmented is not None and len(unsegmented):
         loose = np.asarray(unsegmented, dtype=float).reshape(-1, 3)
-        owner = unsegmented_owners(
-            loose,
-            [o.sq for o in objects],
-            cfg.voxel_size,
-            cfg.unsegmented_attach,
-            cfg.unsegmented_over_margin,
-        )
+        owner = owners_of_unsegmented(loose, objects, cfg)
         for k, o in enumerate(objects):
             scene.add_cloud(
                 f"obj/{o.instance_id}/unsegmented",
@@ -251,8 +260,7 @@ class GraspPlanner:
 
         t = time.perf_counter()
         if unsegmented is not None:
-            unsegmented = np.asarray(unsegmented, dtype=float).reshape(-1, 3)
-            unsegmented = unsegmented[np.all(np.isfinite(unsegmented), axis=1)]
+            unsegmented = finite_points(unsegmented)
         pscene = build_scene(
             objects, bin_geometry, cfg, use_sq=self.uses_sq_obstacles, unsegmented=unsegmented
         )

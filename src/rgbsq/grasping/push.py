@@ -28,10 +28,10 @@ from scipy.spatial import cKDTree
 
 from rgbsq.errors import ConfigError
 from rgbsq.grasping.config import GraspPlannerConfig, _check_range
-from rgbsq.grasping.planner import build_scene
+from rgbsq.grasping.planner import build_scene, owners_of_unsegmented
 from rgbsq.grasping.ranking import flagged_last
 from rgbsq.grasping.types import BinGeometry, SceneObject
-from rgbsq.grasping.unsegmented import unsegmented_owners
+from rgbsq.grasping.unsegmented import finite_points
 
 #: the name, in :attr:`PushCandidate.walls`, of unsegmented bin content near the target
 UNSEGMENTED_NEAR = "unsegmented"
@@ -300,17 +300,9 @@ def push_candidates(
     cfg = config or PushConfig()
     g = pcfg.gripper
     objects = list(objects)
-    loose = np.zeros((0, 3)) if unsegmented is None else np.asarray(unsegmented, dtype=float)
-    loose = loose.reshape(-1, 3)
-    loose = loose[np.all(np.isfinite(loose), axis=1)]
+    loose = finite_points(unsegmented)
     scene = build_scene(objects, bin_geometry, pcfg, unsegmented=loose)
-    owner = unsegmented_owners(
-        loose,
-        [o.sq for o in objects],
-        pcfg.voxel_size,
-        pcfg.unsegmented_attach,
-        pcfg.unsegmented_over_margin,
-    )
+    owner = owners_of_unsegmented(loose, objects, pcfg)
     R_bin = bin_geometry.T_world_bin[:3, :3]
     floor_z = float(bin_geometry.T_world_bin[2, 3])
     allowed = None if targets is None else {int(t) for t in targets}

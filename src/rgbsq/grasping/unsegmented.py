@@ -69,3 +69,11 @@ def unsegmented_owners(
         unowned = owner[rest] < 0
         owner[rest[joins[piece] & unowned]] = k
     return owner
+
+
+def finite_points(points: np.ndarray | None) -> np.ndarray:
+    """The finite rows (N, 3) float of ``points`` (M, 3) [m]; (0, 3) for None."""
+    if points is None:
+        return np.zeros((0, 3))
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    return pts[np.all(np.isfinite(pts), axis=1)]

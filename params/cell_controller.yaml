@@ -64,6 +64,9 @@ cell_controller:
     # a push may move an object only a few mm (a cup dragged by its rim), so 3 rather than 2
     # (within a streak, a push repeating an earlier one waits behind other objects' pushes)
     max_pushes_in_a_row: 3
+    # pushes also keep clear of the unsegmented bin content plan_grasp returns; off: it changed
+    # the baselines' push choices and cut a centroid run's clearance (README, Baselines)
+    push_avoids_unsegmented: false
     # --- pick geometry ---------------------------------------------------------------------------
     # pre-grasp distance along -approach [m]
     standoff: 0.10

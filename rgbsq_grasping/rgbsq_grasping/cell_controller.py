@@ -127,8 +127,8 @@ class PlanAnswer:
     requested: time.monotonic() when the request was sent [s]; prefetched: it was sent during
     the previous pick's place (plan_while_placing); wait_s: how long the round waited for it,
     from the round's start (in simulation this includes reading the true SQs) [s];
-    unsegmented: (N, 3) world [m], the bin content in no instance the plan avoided (pushes
-    avoid it too; empty with the oracle or when the planner keeps none).
+    unsegmented: (N, 3) world [m], the bin content in no instance the plan avoided (for pushes
+    with push_avoids_unsegmented; empty with the oracle or when the planner keeps none).
     """
 
     success: bool
@@ -250,12 +250,22 @@ _STR_PARAMS = {
         "service",
         "service: call plan_grasp | ground_truth: plan on the true SQs (oracle)",
     ),
-    "oracle_planner": ("sq", "planner core of ground_truth mode: sq | obb | centroid"),
+    "oracle_planner": (
+        "sq",
+        "planner core of ground_truth mode: sq | obb | obb_top | centroid",
+    ),
     "log_file": ("", "append one JSON line per pick (and the summary) here ('' = stdout only)"),
     "snapshot_dir": ("", "save the camera image each grasp was planned from here ('' = off)"),
     "reset_object_set": ("builtin", "object set of that reset: builtin | random_urdfs | a folder"),
 }
 _BOOL_PARAMS = {
+    "push_avoids_unsegmented": (
+        False,
+        "pushes keep clear of the bin content in no instance that plan_grasp returns "
+        "(PlanGrasp.unsegmented): the gripper must not touch it and the pushed object must not "
+        "be dragged into it; off by default: it changed which push the baselines chose and a "
+        "centroid-planner graph run then stopped early in 3 of 8 scenes (README)",
+    ),
     "autostart": (False, "start a run as soon as the node is up (else call ~/start)"),
     "exit_when_done": (False, "shut the node down after the first run"),
     "check_placement": (
@@ -1023,7 +1033,8 @@ class CellController(Node):
             return PickRecord(round_id, 0, {}, timings, "no_grasp", message, (), extra)
         if not ok:
             if scene and self._pushes_in_a_row < self.p("max_pushes_in_a_row"):
-                pushed = self._push(round_id, scene, answer.unsegmented, timings, extra, counts)
+                loose = answer.unsegmented if self.p("push_avoids_unsegmented") else None
+                pushed = self._push(round_id, scene, loose, timings, extra, counts)
                 if pushed is not None:
                     self._pushes_in_a_row += 1
                     return pushed
@@ -1096,13 +1107,13 @@ class CellController(Node):
         self,
         round_id: int,
         scene: list[dict],
-        unsegmented: np.ndarray,
+        unsegmented: np.ndarray | None,
         timings: dict,
         extra: dict,
         counts,
     ):
-        """No grasp left: plan a push on the fitted SQs and the unsegmented bin content
-        (:mod:`rgbsq.grasping.push`) and run the first reachable one; its PickRecord
+        """No grasp left: plan a push on the fitted SQs, and the unsegmented bin content when
+        given (:mod:`rgbsq.grasping.push`), and run the first reachable one; its PickRecord
         ("pushed"), or None when none can be done."""
         from rgbsq.cell.oracle import source_bin_geometry, visible_cloud
         from rgbsq.cell.push_motion import plan_push_motion

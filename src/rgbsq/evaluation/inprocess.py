@@ -275,20 +275,15 @@ def _recover(session, cfg: PickConfig) -> None:
             session._hold_q = np.array(cfg.home)
 
 
-def _push_once(session, round_plan, q, cfg: PickConfig, earlier: list) -> dict | None:
-    """Plan and run the first reachable wall push on the round's scene (its objects and
-    unsegmented bin content), pushes that repeat one of ``earlier`` (this streak's, appended
-    to) last; its summary, or None."""
+def _push_once(session, objects, q, cfg: PickConfig, earlier: list) -> dict | None:
+    """Plan and run the first reachable wall push on the round's scene ``objects``, pushes that
+    repeat one of ``earlier`` (this streak's, appended to) last; its summary, or None."""
     from rgbsq.cell.oracle import source_bin_geometry
     from rgbsq.cell.push_motion import plan_push_motion
     from rgbsq.grasping.push import fresh_pushes_first, push_candidates, push_summary
 
     cell = session.config.cell
-    candidates = push_candidates(
-        list(round_plan.objects),
-        source_bin_geometry(cell),
-        unsegmented=round_plan.unsegmented,
-    )
+    candidates = push_candidates(list(objects), source_bin_geometry(cell))
     for push in fresh_pushes_first(candidates, earlier):
         try:
             plan = plan_push_motion(push, q, cell, cfg)
@@ -353,7 +348,7 @@ def run_scene(
                 continue
         if plan is None:
             if pushes_in_a_row < opts.max_pushes_in_a_row:
-                push = _push_once(session, round_plan, q, cfg, streak_pushes)
+                push = _push_once(session, round_plan.objects, q, cfg, streak_pushes)
                 if push is not None:
                     true_id = round_plan.truth_of.get(int(push["instance"]), 0)
                     push["true_instance"] = true_id

@@ -44,15 +44,13 @@ class RoundPlan:
 
     result: the planner's output; objects: the scene it planned on (for pushes);
     truth_of: planned instance id -> id of the true object it shows (0 = none);
-    timings_s: seconds per stage (perception, fitting, planning); unsegmented: (N, 3) world
-    [m], the bin content in no instance the plan avoided (None: none given; for pushes too).
+    timings_s: seconds per stage (perception, fitting, planning).
     """
 
     result: PlanResult
     objects: tuple[SceneObject, ...]
     truth_of: dict[int, int]
     timings_s: dict[str, float] = field(default_factory=dict)
-    unsegmented: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -252,14 +250,13 @@ class PipelineRounds:
             min_coverage=self.min_depth_coverage,
         )
         objects = tuple(scene.objects)
-        unsegmented = fitted_frame.unsegmented if self.unsegmented_obstacles else None
         result = self.planner.plan(
             list(objects),
             np.asarray(cell.T_world_base, dtype=float),
             source_bin_geometry(cell),
             q_seed=q_seed,
             targets=scene.targets,
-            unsegmented=unsegmented,
+            unsegmented=fitted_frame.unsegmented if self.unsegmented_obstacles else None,
         )
         t3 = time.perf_counter()
         return RoundPlan(
@@ -267,7 +264,6 @@ class PipelineRounds:
             objects,
             fitted_frame.truth_of,
             {**fitted_frame.timings_s, "planning": t3 - t2},
-            unsegmented,
         )
 
 

@@ -264,7 +264,7 @@ _BOOL_PARAMS = {
         "pushes keep clear of the bin content in no instance that plan_grasp returns "
         "(PlanGrasp.unsegmented): the gripper must not touch it and the pushed object must not "
         "be dragged into it; off by default: it changed which push the baselines chose and a "
-        "centroid-planner graph run then stopped early in 3 of 8 scenes (README)",
+        "centroid-planner graph run then stopped early in 4 of 8 scenes (README)",
     ),
     "autostart": (False, "start a run as soon as the node is up (else call ~/start)"),
     "exit_when_done": (False, "shut the node down after the first run"),

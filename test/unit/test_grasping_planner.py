@@ -319,6 +319,21 @@ def test_the_obb_baseline_closes_along_the_free_side_where_one_top_down_grasp_ca
         planner_class("mvbb")
 
 
+def test_the_centroid_baseline_ranks_by_its_own_turns_not_by_the_fitted_sq():
+    """A 40 x 60 mm box whose fitted SQ is turned 45° (a bad fit): the centroid planner still
+    closes across the cloud's principal axis first. Ranked by the SQ's faces, the line 45° off
+    it (square to the wrong SQ) came first."""
+    from scipy.spatial.transform import Rotation
+
+    target = _obj(1, (0.5, 0.0, 0.025))
+    R = Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    wrong = SceneObject(
+        1, Superquadric(target.sq.scales, target.sq.shapes, R, target.sq.translation), target.cloud
+    )
+    res = CentroidPlanner(GraspPlannerConfig(exhaustive=True)).plan([wrong], BASE, demo_bin())
+    assert res.best is not None and abs(res.best.T_world_tcp[0, 0]) > 0.99  # across x
+
+
 def test_grasps_that_open_the_fingers_fully_come_after_those_with_margin():
     """A lying box 78 x 50 mm: closing across its 78 mm (within opening_margin of the stroke,
     the fingers open fully) is valid but ranked after every grasp across its 50 mm."""

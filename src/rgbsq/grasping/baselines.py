@@ -110,10 +110,11 @@ class OBBPlanner(GraspPlanner):
                 f"bin_geometry must be a BinGeometry or None, got {type(bin_geometry).__name__}"
             )
         objects = as_scene_objects(scene)
+        points = np.concatenate([np.zeros((0, 3)), *(o.cloud for o in objects)])
+        owner = np.repeat(np.arange(len(objects)), [len(o.cloud) for o in objects])
         boxed = []
         for k, o in enumerate(objects):
-            others = [p.cloud for j, p in enumerate(objects) if j != k]
-            box = cloud_box(o.cloud, bin_geometry, np.concatenate(others) if others else None)
+            box = cloud_box(o.cloud, bin_geometry, points[owner != k])
             if box is not None:
                 boxed.append(dataclasses.replace(o, sq=box, quality=None))
         return super().plan(boxed, T_world_base, bin_geometry, q_seed, targets, unsegmented)

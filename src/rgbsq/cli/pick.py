@@ -102,6 +102,32 @@ def _eval(args) -> int:
     return 0
 
 
+def _compare(args) -> int:
+    from rgbsq.evaluation import write_json_atomic
+    from rgbsq.evaluation.compare import (
+        compare_methods,
+        comparison_figure,
+        load_results,
+        parse_method,
+    )
+
+    try:
+        methods = []
+        for text in args.methods:
+            name, paths = parse_method(text)
+            methods.append((name, load_results(paths)))
+        comparison = compare_methods(methods, draws=args.draws, seed=args.seed)
+    except ValueError as err:
+        print(f"[compare] {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    write_json_atomic(out, comparison)
+    comparison_figure(comparison, out.with_suffix(".png"))
+    print(f"[compare] results in {out}, plot {out.with_suffix('.png')}", file=sys.stderr)
+    print(json.dumps(comparison) if args.json else json.dumps(comparison, indent=2))
+    return 0
+
+
 def _demo(args) -> int:
     from rgbsq.cell.attribution import target_object_name
     from rgbsq.cell.records import read_records
@@ -166,6 +192,22 @@ def register(sub) -> None:
     p.add_argument("--out", default="runs/eval_pick.json", help="result JSON (written atomically)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=_eval)
+    c = eval_subparsers().add_parser(
+        "compare",
+        help="paired comparison of eval pick results on the same scenes (first = reference)",
+    )
+    c.add_argument(
+        "methods",
+        nargs="+",
+        metavar="NAME=RUN.json[,RUN.json...]",
+        help="a method and its eval pick results (several runs pool their scenes); the first "
+        "is the reference the others are compared with",
+    )
+    c.add_argument("--draws", type=int, default=10_000, help="bootstrap draws of the scenes")
+    c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")
+    c.add_argument("--out", default="runs/eval_compare.json", help="result JSON (atomic) + PNG")
+    c.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    c.set_defaults(func=_compare)
     d = sub.add_parser("demo", help="one seeded scene end to end through the nodes, with PNGs")
     _add_options(d, scenes=1)
     d.set_defaults(min_objects=8, max_objects=8, time_budget_s=900.0)

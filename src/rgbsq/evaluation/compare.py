@@ -1,0 +1,295 @@
+"""Paired comparison of ``rgbsq eval pick`` results on the same scenes (``rgbsq eval compare``).
+
+One run per planner over 8 scenes gives Wilson intervals (:func:`rgbsq.evaluation.metrics.
+wilson_ci95`) about ±5 points wide near a GSR of 1.0. Those of two planners overlap even when
+one of them leads in every scene. The planners ran on the same scenes, though, and most of a
+run's spread comes from the scenes: some are harder than others for every planner. So this
+module pairs the scenes of each method with those of the reference method. A scene is the same
+where its seed and the run options that build it (object set, object counts, depth noise, mask
+backend) are equal. For each method it reports the reference's lead, the pooled GSR (and
+clearance) of the reference minus that of the method over the paired scenes, with a 95 %
+percentile bootstrap interval: the paired scenes are drawn with replacement, and each draw
+pools its picks and attempts again. It also counts the scenes where the reference did better,
+the same or worse.
+
+A method may pool several runs (default scenes and held-out ones, say); a scene may appear only
+once per method. Scenes without a partner are listed and left out of the lead.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rgbsq.evaluation.metrics import wilson_ci95
+
+#: the run options that decide which scene a seed builds (``EvalOptions`` field names)
+SCENE_OPTIONS = ("objects", "min_objects", "max_objects", "depth_noise", "masks")
+
+SceneKey = tuple
+
+
+@dataclass(frozen=True)
+class SceneCounts:
+    """One scene's pick counts: ``picks`` successful of ``attempts``; ``placed`` of ``objects``
+    in the target bin; ``pushes``; ``source``: the result file it came from."""
+
+    picks: int
+    attempts: int
+    placed: int
+    objects: int
+    pushes: int
+    source: str
+
+
+def scene_key(options: Mapping[str, Any], scene: Mapping[str, Any]) -> SceneKey:
+    """(seed, then the :data:`SCENE_OPTIONS` values) of a scene of a run with ``options``."""
+    return (int(scene["seed"]), *(str(options.get(k)) for k in SCENE_OPTIONS))
+
+
+def describe_key(key: SceneKey) -> str:
+    """A scene key for people: "seed 3 (objects=builtin, ..., masks=geometric)"."""
+    rest = ", ".join(f"{k}={v}" for k, v in zip(SCENE_OPTIONS, key[1:], strict=True))
+    return f"seed {key[0]} ({rest})"
+
+
+def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[SceneKey, SceneCounts]:
+    """The scenes of one method's runs ((source name, ``eval pick`` result) pairs) by key.
+
+    Raises ValueError when a result lacks the ``eval pick`` fields, or when a scene appears
+    twice (two runs of one method on the same scenes must be compared as two methods).
+    """
+    scenes: dict[SceneKey, SceneCounts] = {}
+    for source, result in results:
+        if "scenes" not in result or "options" not in result:
+            raise ValueError(f"{source}: not an `rgbsq eval pick` result (no scenes / options)")
+        for scene in result["scenes"]:
+            try:
+                key = scene_key(result["options"], scene)
+                counts = SceneCounts(
+                    picks=int(scene["picks"]),
+                    attempts=int(scene["attempts"]),
+                    placed=int(scene["placed"]),
+                    objects=int(scene["objects"]),
+                    pushes=int(scene.get("pushes", 0)),
+                    source=source,
+                )
+            except KeyError as err:
+                raise ValueError(f"{source}: a scene lacks {err}") from None
+            if key in scenes:
+                raise ValueError(
+                    f"{describe_key(key)} appears twice ({scenes[key].source} and {source})"
+                )
+            scenes[key] = counts
+    return scenes
+
+
+def pooled(scenes: Sequence[SceneCounts]) -> dict[str, Any]:
+    """GSR and clearance pooled over ``scenes``, with 95 % Wilson intervals."""
+    picks = sum(s.picks for s in scenes)
+    attempts = sum(s.attempts for s in scenes)
+    placed = sum(s.placed for s in scenes)
+    objects = sum(s.objects for s in scenes)
+    return {
+        "scenes": len(scenes),
+        "gsr": picks / attempts if attempts else None,
+        "gsr_ci95": wilson_ci95(picks, attempts),
+        "clearance": placed / objects if objects else None,
+        "clearance_ci95": wilson_ci95(min(placed, objects), objects),
+        "picks": picks,
+        "attempts": attempts,
+        "placed": placed,
+        "objects": objects,
+        "pushes": sum(s.pushes for s in scenes),
+    }
+
+
+def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """num / den elementwise, NaN where den is 0."""
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    out = np.full(np.broadcast(num, den).shape, np.nan)
+    np.divide(num, den, out=out, where=den > 0)
+    return out
+
+
+def paired_lead(
+    ref: Sequence[tuple[int, int]],
+    other: Sequence[tuple[int, int]],
+    draws: int,
+    rng: np.random.Generator,
+) -> dict[str, Any]:
+    """The reference's lead in a pooled ratio over paired scenes.
+
+    ref, other: per paired scene, (successes, trials) of the reference and of the method, in
+    the same scene order. Returns ``value`` (pooled reference ratio minus pooled method ratio;
+    None when either has no trials), ``ci95`` (2.5 and 97.5 percentiles over ``draws``
+    bootstrap draws of the scenes; draws where either side has no trials are left out),
+    ``share_above_zero`` (the share of the draws where the reference leads) and the per-scene
+    counts ``better`` / ``same`` / ``worse`` (the reference's scene ratio against the method's;
+    scenes where either has no trials count in ``undecided``).
+    """
+    a = np.asarray(ref, dtype=float).reshape(-1, 2)
+    b = np.asarray(other, dtype=float).reshape(-1, 2)
+    if a.shape != b.shape:
+        raise ValueError(f"paired scenes differ in number: {len(a)} and {len(b)}")
+    n = len(a)
+    per_scene = _ratio(a[:, 0], a[:, 1]) - _ratio(b[:, 0], b[:, 1])
+    decided = np.isfinite(per_scene)
+    out: dict[str, Any] = {
+        "value": None,
+        "ci95": None,
+        "share_above_zero": None,
+        "better": int(np.sum(per_scene[decided] > 1e-12)),
+        "same": int(np.sum(np.abs(per_scene[decided]) <= 1e-12)),
+        "worse": int(np.sum(per_scene[decided] < -1e-12)),
+        "undecided": int(np.sum(~decided)),
+    }
+    if n == 0:
+        return out
+    value = _ratio(a[:, 0].sum(), a[:, 1].sum()) - _ratio(b[:, 0].sum(), b[:, 1].sum())
+    if not np.isfinite(value):
+        return out
+    idx = rng.integers(0, n, size=(draws, n))  # (draws, n) scene indices
+    lead = _ratio(a[idx, 0].sum(1), a[idx, 1].sum(1)) - _ratio(b[idx, 0].sum(1), b[idx, 1].sum(1))
+    lead = lead[np.isfinite(lead)]
+    out["value"] = float(value)
+    if len(lead):
+        out["ci95"] = [float(np.percentile(lead, 2.5)), float(np.percentile(lead, 97.5))]
+        out["share_above_zero"] = float(np.mean(lead > 1e-12))
+    return out
+
+
+def compare_methods(
+    methods: Sequence[tuple[str, Sequence[tuple[str, Mapping[str, Any]]]]],
+    draws: int = 10_000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Compare methods (name, its (source, ``eval pick`` result) pairs) with the first one.
+
+    Returns ``{"reference", "methods": {name: pooled figures of all its scenes},
+    "versus_reference": {name: {"paired_scenes", "unpaired", "reference", "method",
+    "gsr_lead", "clearance_lead"}}, "bootstrap": {"draws", "seed"}}``: ``reference`` and
+    ``method`` are the pooled figures over the paired scenes only, the leads as
+    :func:`paired_lead`. Raises ValueError for fewer than two methods, a name used twice, a
+    bad result, or a paired scene whose object count differs between the methods (then the
+    same key did not build the same scene).
+    """
+    if len(methods) < 2:
+        raise ValueError("compare needs a reference and at least one other method")
+    names = [name for name, _ in methods]
+    if len(set(names)) != len(names):
+        raise ValueError(f"method names must differ, got {names}")
+    if draws < 100:
+        raise ValueError(f"draws must be >= 100, got {draws}")
+    scenes = {name: method_scenes(results) for name, results in methods}
+    ref_name = names[0]
+    ref = scenes[ref_name]
+    rng = np.random.default_rng(seed)
+    versus: dict[str, Any] = {}
+    for name in names[1:]:
+        other = scenes[name]
+        keys = sorted(set(ref) & set(other))
+        for k in keys:
+            if ref[k].objects != other[k].objects:
+                raise ValueError(
+                    f"{describe_key(k)}: {ref[k].objects} objects for {ref_name} but "
+                    f"{other[k].objects} for {name}: not the same scene"
+                )
+        unpaired = [f"{ref_name}: {describe_key(k)}" for k in sorted(set(ref) - set(other))]
+        unpaired += [f"{name}: {describe_key(k)}" for k in sorted(set(other) - set(ref))]
+        versus[name] = {
+            "paired_scenes": len(keys),
+            "unpaired": unpaired,
+            "reference": pooled([ref[k] for k in keys]),
+            "method": pooled([other[k] for k in keys]),
+            "gsr_lead": paired_lead(
+                [(ref[k].picks, ref[k].attempts) for k in keys],
+                [(other[k].picks, other[k].attempts) for k in keys],
+                draws,
+                rng,
+            ),
+            "clearance_lead": paired_lead(
+                [(min(ref[k].placed, ref[k].objects), ref[k].objects) for k in keys],
+                [(min(other[k].placed, other[k].objects), other[k].objects) for k in keys],
+                draws,
+                rng,
+            ),
+        }
+    return {
+        "reference": ref_name,
+        "methods": {name: pooled(list(scenes[name].values())) for name in names},
+        "versus_reference": versus,
+        "bootstrap": {"draws": int(draws), "seed": int(seed)},
+    }
+
+
+def parse_method(text: str) -> tuple[str, list[Path]]:
+    """``NAME=RUN.json[,RUN.json...]`` -> (NAME, paths). Raises ValueError when malformed."""
+    name, sep, files = text.partition("=")
+    paths = [Path(f) for f in files.split(",") if f]
+    if not sep or not name or not paths:
+        raise ValueError(f"expected NAME=RUN.json[,RUN.json...], got {text!r}")
+    return name, paths
+
+
+def load_results(paths: Sequence[Path]) -> list[tuple[str, dict[str, Any]]]:
+    """(path, parsed JSON) of each result file; ValueError naming the file when unreadable."""
+    out = []
+    for p in paths:
+        try:
+            out.append((str(p), json.loads(Path(p).read_text())))
+        except (OSError, json.JSONDecodeError) as err:
+            raise ValueError(f"{p}: cannot read an eval pick result ({err})") from None
+    return out
+
+
+def comparison_figure(comparison: Mapping[str, Any], path: Path) -> Path:
+    """PNG: each method's pooled GSR and clearance with Wilson intervals (left), and the
+    reference's paired lead over each method with its bootstrap interval (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = comparison["methods"]
+    names = list(methods)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    x = np.arange(len(names))
+    for offset, key, label in ((-0.2, "gsr", "GSR"), (0.2, "clearance", "clearance")):
+        vals = [methods[n][key] or 0.0 for n in names]
+        cis = [methods[n][f"{key}_ci95"] or [0.0, 0.0] for n in names]
+        err = np.array(
+            [
+                [v - lo for v, (lo, _) in zip(vals, cis, strict=True)],
+                [hi - v for v, (_, hi) in zip(vals, cis, strict=True)],
+            ]
+        )
+        ax1.bar(x + offset, vals, 0.4, yerr=np.clip(err, 0, None), capsize=3, label=label)
+    ax1.set_xticks(x, names)
+    ax1.set_ylim(0, 1.05)
+    ax1.set_title("pooled over all scenes (95 % Wilson)")
+    ax1.legend(loc="lower right")
+    versus = comparison["versus_reference"]
+    rows = [(n, key) for n in versus for key in ("gsr_lead", "clearance_lead")]
+    for i, (n, key) in enumerate(rows):
+        lead = versus[n][key]
+        if lead["value"] is None:
+            continue
+        lo, hi = lead["ci95"] or (lead["value"], lead["value"])
+        ax2.errorbar(
+            lead["value"], i, xerr=[[lead["value"] - lo], [hi - lead["value"]]], fmt="o", capsize=4
+        )
+    ax2.axvline(0.0, color="grey", lw=1)
+    ax2.set_yticks(range(len(rows)), [f"vs {n}: {k.split('_')[0]}" for n, k in rows])
+    ax2.set_xlabel(f"{comparison['reference']} minus method (paired scenes)")
+    ax2.set_title("lead of the reference (95 % bootstrap over scenes)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)

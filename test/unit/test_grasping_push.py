@@ -124,6 +124,31 @@ def test_unsegmented_content_is_a_neighbour_the_push_keeps_clear_of():
     assert away.walls == ("unsegmented",) and away.direction[1] < -0.9
 
 
+def test_the_targets_own_unsegmented_fringe_does_not_turn_or_shorten_its_push():
+    """Mask-edge points 10 mm off a can's SQ, on its free side (no SQ owns them: beyond the
+    8 mm attach distance), are the can's own: it gets the push it gets without them. With
+    ``own_fringe`` 0 they are a neighbour on the free side and the push turns and shortens."""
+    can = _lying_can(0.0, 0.15 - 0.033 - 0.001)
+    (free,) = push_candidates(_objects(can), BIN)
+    grown = Superquadric(
+        np.asarray(can.scales) + np.array([0.0, 0.010, 0.010]),
+        can.shapes,
+        can.rotation,
+        can.translation,
+    )
+    pts = grown.sample_surface(800, rng=np.random.default_rng(1))
+    fringe = pts[(pts[:, 2] > can.translation[2]) & (pts[:, 1] < can.translation[1])]
+    (own,) = push_candidates(_objects(can), BIN, unsegmented=fringe)
+    np.testing.assert_allclose(own.direction, free.direction, atol=1e-9)
+    assert own.distance == free.distance
+    (other,) = push_candidates(
+        _objects(can), BIN, config=PushConfig(own_fringe=0.0), unsegmented=fringe
+    )
+    assert other.distance < free.distance and abs(other.direction[0]) > 0.3
+    with pytest.raises(ConfigError, match="own_fringe"):
+        PushConfig(own_fringe=-0.01)
+
+
 def test_can_wedged_between_opposite_walls_gets_no_push():
     narrow = BinGeometry(np.eye(4), inner_size=(0.40, 0.067, 0.15))
     assert push_candidates(_objects(_lying_can(0.0, 0.0)), narrow) == []

@@ -65,6 +65,13 @@ class PushConfig:
         anew). Listed after every cramped push, walls named ``("open",)``.
     floor_clearance: the fingertips stay this far above the bin floor.
     n_surface_samples: SQ surface samples used for the extents and the top height.
+    own_fringe: unsegmented points no SQ owns whose nearest instance-cloud point is the
+        target's and lies within this distance are the target's own fringe (mask-edge pixels
+        its SQ does not reach), not a neighbour it is pushed away from or must not be dragged
+        into. Without it, a can against a wall whose fringe stood 10 mm off its SQ on the
+        free side was pushed 50° off the wall's normal and 3/10 as far; with it, straight
+        and the full distance (a fringe 20 mm off still blocks the push)
+        (``test/unit/test_grasping_push.py``).
     """
 
     wall_gap: float = 0.022
@@ -76,6 +83,7 @@ class PushConfig:
     nudge_open: bool = True
     floor_clearance: float = 0.003
     n_surface_samples: int = 600
+    own_fringe: float = 0.012
 
     def __post_init__(self) -> None:
         for name, lo, hi in (
@@ -83,6 +91,7 @@ class PushConfig:
             ("distance", 0.005, 0.3),
             ("press_depth", 0.0, 0.03),
             ("floor_clearance", 0.0, 0.05),
+            ("own_fringe", 0.0, 0.05),
         ):
             _check_range(self, name, lo, hi)
         fr = tuple(self.contact_fractions)
@@ -274,6 +283,19 @@ def _push_along(
     return None
 
 
+def _nearest_cloud(
+    points: np.ndarray, objects: Sequence[SceneObject]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(index into ``objects`` of the instance cloud nearest each point (N, 3), -1 where no
+    object has a cloud; the distance to it [m], inf there)."""
+    clouds = [np.asarray(o.cloud, float).reshape(-1, 3) for o in objects]
+    labels = np.concatenate([np.full(len(c), k) for k, c in enumerate(clouds)] or [[]]).astype(int)
+    if not len(points) or not len(labels):
+        return np.full(len(points), -1), np.full(len(points), np.inf)
+    dist, idx = cKDTree(np.concatenate(clouds)).query(points, k=1)
+    return labels[idx], dist
+
+
 def push_candidates(
     objects: Sequence[SceneObject],
     bin_geometry: BinGeometry,
@@ -293,7 +315,8 @@ def push_candidates(
     targets (default: all). unsegmented: (N, 3) [m, world] the bin content in no instance, as
     for :meth:`rgbsq.grasping.GraspPlanner.plan`: an obstacle to the gripper, and what does not
     belong to the target (:func:`rgbsq.grasping.unsegmented.unsegmented_owners`) is a
-    neighbour it is pushed away from and must not be dragged into; NaN rows are dropped.
+    neighbour it is pushed away from and must not be dragged into, except the target's own
+    fringe (``PushConfig.own_fringe``); NaN rows are dropped.
     Reachability is not checked here: the caller's motion planner tries them in order.
     """
     pcfg = planner_config or GraspPlannerConfig()
@@ -303,6 +326,8 @@ def push_candidates(
     loose = finite_points(unsegmented)
     scene = build_scene(objects, bin_geometry, pcfg, unsegmented=loose)
     owner = owners_of_unsegmented(loose, objects, pcfg)
+    cloud_owner, cloud_dist = _nearest_cloud(loose, objects)
+    unowned_near = np.where((owner < 0) & (cloud_dist < cfg.own_fringe), cloud_owner, -1)
     R_bin = bin_geometry.T_world_bin[:3, :3]
     floor_z = float(bin_geometry.T_world_bin[2, 3])
     allowed = None if targets is None else {int(t) for t in targets}
@@ -315,8 +340,9 @@ def push_candidates(
             continue
         pts = samples[obj.instance_id]
         others = [(f"obj/{i}", p) for i, p in samples.items() if i != obj.instance_id]
-        if np.any(owner != k):
-            others.append((UNSEGMENTED_NEAR, loose[owner != k]))
+        not_own = (owner != k) & (unowned_near != k)
+        if np.any(not_own):
+            others.append((UNSEGMENTED_NEAR, loose[not_own]))
         dirs, gap, near = _directions(pts, wall_gaps(pts, bin_geometry), others, R_bin, cfg)
         floor_of_object = float(pts[:, 2].min()) + 0.005
         lateral = [p[p[:, 2] > floor_of_object] for _, p in others]

@@ -249,6 +249,9 @@ def load_results(paths: Sequence[Path]) -> list[tuple[str, dict[str, Any]]]:
     return out
 
 
+_LABELS = {"gsr_lead": "GSR", "clearance_lead": "clearance"}
+
+
 def comparison_figure(comparison: Mapping[str, Any], path: Path) -> Path:
     """PNG: each method's pooled GSR and clearance with Wilson intervals (left), and the
     reference's paired lead over each method with its bootstrap interval (right)."""
@@ -272,7 +275,8 @@ def comparison_figure(comparison: Mapping[str, Any], path: Path) -> Path:
         )
         ax1.bar(x + offset, vals, 0.4, yerr=np.clip(err, 0, None), capsize=3, label=label)
     ax1.set_xticks(x, names)
-    ax1.set_ylim(0, 1.05)
+    lows = [ci[0] for n in names for k in ("gsr", "clearance") if (ci := methods[n][f"{k}_ci95"])]
+    ax1.set_ylim(max(0.0, min(lows, default=0.0) - 0.1), 1.02)
     ax1.set_title("pooled over all scenes (95 % Wilson)")
     ax1.legend(loc="lower right")
     versus = comparison["versus_reference"]
@@ -286,7 +290,7 @@ def comparison_figure(comparison: Mapping[str, Any], path: Path) -> Path:
             lead["value"], i, xerr=[[lead["value"] - lo], [hi - lead["value"]]], fmt="o", capsize=4
         )
     ax2.axvline(0.0, color="grey", lw=1)
-    ax2.set_yticks(range(len(rows)), [f"vs {n}: {k.split('_')[0]}" for n, k in rows])
+    ax2.set_yticks(range(len(rows)), [f"vs {n}: {_LABELS[k]}" for n, k in rows])
     ax2.set_xlabel(f"{comparison['reference']} minus method (paired scenes)")
     ax2.set_title("lead of the reference (95 % bootstrap over scenes)")
     fig.tight_layout()

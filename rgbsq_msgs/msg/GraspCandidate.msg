@@ -18,5 +18,6 @@ float64 distance_to_com
 # Instance id of the object to grasp.
 uint32 target_instance_id
 # Where the grasp comes from: "sq" (sampled on the object's SQ), "cloud" (read off the measured
-# cloud of an object no SQ grasp serves), or the baseline planner's name ("obb", "centroid").
+# cloud of an object no SQ grasp serves), "box" (sampled on the box of that cloud), or the
+# baseline planner's name ("obb", "centroid").
 string source

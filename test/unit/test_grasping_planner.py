@@ -287,6 +287,35 @@ def test_the_obb_baseline_plans_on_the_box_of_the_cloud_not_on_the_fitted_sq():
     assert OBBPlanner(cfg).plan([bare], BASE, bin_geometry, targets=[2]).best is None
 
 
+def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_grasp():
+    """A 40 x 60 mm box fitted 120 mm wide both ways: every SQ grasp is too wide for the
+    stroke. With box_fallback its cloud's box gives grasps (source "box", no quality, as
+    wide as the box), listed after the SQ grasps of a well fitted neighbour."""
+    bin_geometry = demo_bin()
+    target = _obj(1, (0.5, 0.0, 0.025))
+    too_wide = Superquadric(
+        np.array([0.06, 0.06, 0.025]), np.full(2, 0.2), np.eye(3), (0.5, 0, 0.025)
+    )
+    fitted = SceneObject(1, too_wide, target.cloud)
+    neighbour = _obj(2, (0.42, -0.08, 0.025), seed=1)
+    off = GraspPlanner(GraspPlannerConfig(exhaustive=True)).plan([fitted], BASE, bin_geometry)
+    assert off.best is None and off.rejections["too_wide"] > 0
+    cfg = GraspPlannerConfig(exhaustive=True, box_fallback=True, max_ranked=200)
+    alone = GraspPlanner(cfg).plan([fitted], BASE, bin_geometry)
+    assert alone.best is not None and {g.source for g in alone.ranked} == {"box"}
+    assert all(np.isnan(g.quality) for g in alone.ranked)
+    assert all(g.width <= 0.065 for g in alone.ranked)  # the 40 x 60 mm box, noisy cloud
+    _check_valid(alone, [fitted], bin_geometry, cfg)
+    both = GraspPlanner(cfg).plan([fitted, neighbour], BASE, bin_geometry)
+    sources = [(g.source, g.instance_id) for g in both.ranked]
+    assert ("sq", 2) in sources and ("box", 1) in sources
+    assert {s for s, _ in sources} == {"sq", "box"}
+    assert max(i for i, s in enumerate(sources) if s[0] == "sq") < sources.index(("box", 1))
+    # an object with an SQ grasp gets no box grasps; the baselines never fall back
+    assert all(g.source == "sq" for g in both.ranked if g.instance_id == 2)
+    assert OBBPlanner(cfg).plan([fitted], BASE, bin_geometry).ranked[0].source == "obb"
+
+
 def test_the_obb_baseline_closes_along_the_free_side_where_one_top_down_grasp_cannot():
     """Slabs (instances) 4.5 cm either side of a 40 x 60 mm box along x: the one top-down
     grasp of obb_top closes across the narrow x side and is blocked; the OBB planner samples

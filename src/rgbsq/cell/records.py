@@ -73,8 +73,8 @@ class PickRecord:
 
     attempt: 1-based counter of planning rounds in the run; instance: target instance id (0 =
     unknown); grasp: {"position": [x, y, z] m, "quaternion_xyzw", "width" m, "approach"} in the
-    world frame, "flipped", "source" (the candidate's origin: "sq", "cloud" or a baseline's
-    name), or {}; timings: seconds per TIME_KEYS; outcome: one of OUTCOMES; reason: why
+    world frame, "flipped", "source" (the candidate's origin: "sq", "cloud", "box" or a
+    baseline's name), or {}; timings: seconds per TIME_KEYS; outcome: one of OUTCOMES; reason: why
     (empty on success); scene: the SQ scene the grasp was planned on (Superquadric.to_dict()
     entries with "instance_id"), or []; extra: anything else (gap after close, bin counts, the
     image file the grasp was planned from).

@@ -193,7 +193,8 @@ def picks_by_object(
 
 def picks_by_source(records: Sequence[PickRecord]) -> dict[str, dict[str, int]]:
     """Attempts and successful picks per grasp source ({source: {"attempts", "picks"}}, sorted):
-    "sq", "cloud" (the SQ planner's fallback read off the measured cloud) or a baseline's name,
+    "sq", "cloud" (the SQ planner's fallback read off the measured cloud), "box" (its fallback
+    on the cloud's box) or a baseline's name,
     from each record's ``grasp["source"]`` ("unknown" where the planner did not say)."""
     table: dict[str, dict[str, int]] = {}
     for r in records:

@@ -32,53 +32,25 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.grasping.cloud_box import cloud_box, cloud_boxes
 from rgbsq.grasping.cloud_grasps import min_area_rectangle, top_down_stack
 from rgbsq.grasping.planner import GraspPlanner, as_scene_objects
 from rgbsq.grasping.sampling import CandidateSet
 from rgbsq.grasping.types import BinGeometry, PlanResult, SceneObject
 from rgbsq.planners import PLANNER_KINDS
-from rgbsq.sq import Superquadric
-from rgbsq.sq.superquadric import SCALE_MIN, SHAPE_MIN
+
+__all__ = [
+    "CentroidPlanner",
+    "OBBPlanner",
+    "TopDownOBBPlanner",
+    "cloud_box",
+    "planner_class",
+]
 
 
 def _no_quality_gate(cands: CandidateSet) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Every candidate passes with quality NaN."""
     return np.ones(len(cands), dtype=bool), np.full(len(cands), np.nan), []
-
-
-def cloud_box(
-    cloud: np.ndarray, bin_geometry: BinGeometry | None, others: np.ndarray | None = None
-) -> Superquadric | None:
-    """The gravity-aligned oriented bounding box of an object's cloud (N, 3) [m, world], as a
-    box-shaped SQ (both exponents 0.1), or None for fewer than 3 finite points.
-
-    Footprint: the minimum-area rectangle of the cloud's horizontal projection. Height: from
-    the cloud's highest point down to what supports it, as a height map assumes (the camera
-    sees only the top; what lies under it is taken as solid): the highest of the ``others``
-    points (M, 3) [m, world; the other objects' clouds] inside the footprint and below the
-    cloud, else the bin floor, else (no bin) the cloud's lowest point. Each semi-axis is at
-    least ``SCALE_MIN``.
-    """
-    pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    if len(pts) < 3:
-        return None
-    centre, sides, ext = min_area_rectangle(pts[:, :2])
-    top, lowest = float(pts[:, 2].max()), float(pts[:, 2].min())
-    bottom = lowest if bin_geometry is None else float(bin_geometry.T_world_bin[2, 3])
-    if others is not None and len(others):
-        below = np.asarray(others, dtype=float).reshape(-1, 3)
-        below = below[np.all(np.isfinite(below), axis=1) & (below[:, 2] < lowest)]
-        local = (below[:, :2] - centre) @ sides.T
-        inside = np.all(np.abs(local) <= 0.5 * ext, axis=1)
-        if np.any(inside):
-            bottom = max(bottom, float(below[inside, 2].max()))
-    bottom = min(bottom, lowest)
-    x, y = np.append(sides[0], 0.0), np.append(sides[1], 0.0)
-    R = np.column_stack([x, y, np.cross(x, y)])
-    scales = np.maximum(0.5 * np.array([ext[0], ext[1], top - bottom]), SCALE_MIN)
-    t = np.array([centre[0], centre[1], 0.5 * (top + bottom)])
-    return Superquadric(scales, np.full(2, SHAPE_MIN), R, t)
 
 
 class OBBPlanner(GraspPlanner):
@@ -110,13 +82,12 @@ class OBBPlanner(GraspPlanner):
                 f"bin_geometry must be a BinGeometry or None, got {type(bin_geometry).__name__}"
             )
         objects = as_scene_objects(scene)
-        points = np.concatenate([np.zeros((0, 3)), *(o.cloud for o in objects)])
-        owner = np.repeat(np.arange(len(objects)), [len(o.cloud) for o in objects])
-        boxed = []
-        for k, o in enumerate(objects):
-            box = cloud_box(o.cloud, bin_geometry, points[owner != k])
-            if box is not None:
-                boxed.append(dataclasses.replace(o, sq=box, quality=None))
+        boxes = cloud_boxes(objects, bin_geometry)
+        boxed = [
+            dataclasses.replace(o, sq=boxes[o.instance_id], quality=None)
+            for o in objects
+            if o.instance_id in boxes
+        ]
         return super().plan(boxed, T_world_base, bin_geometry, q_seed, targets, unsegmented)
 
 

@@ -181,6 +181,12 @@ class GraspPlannerConfig:
         cloud says more than the SQ; a taller SQ that keeps no grasp is fitted well enough to
         say the object is blocked or round, where cloud grasps failed (under ToF noise, in
         process, seeds 0-3: 6 of 11 such picks failed, 5 of them on one spindle).
+      box_fallback: objects still left with no valid grasp (after every SQ candidate and the
+        cloud fallback) get the SQ sampler's grasps on the gravity-aligned box of their
+        measured cloud (:func:`rgbsq.grasping.cloud_box.cloud_box`, what the ``obb``
+        baseline plans on), no quality gate, checked the same way and listed after every
+        other grasp (source "box"): a fit the quality gate turns down, or one whose faces
+        the fingers cannot reach, no longer leaves a graspable object in the bin.
     """
 
     spin_step_deg: float = 15.0
@@ -224,6 +230,7 @@ class GraspPlannerConfig:
     finger_clearance: float = 0.004
     cloud_fallback: bool = True
     cloud_fallback_max_top: float = 0.02
+    box_fallback: bool = False
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:

@@ -22,12 +22,14 @@ Baselines (:mod:`rgbsq.grasping.baselines`) reuse the same pipeline with their o
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.grasping.cloud_box import cloud_boxes
 from rgbsq.grasping.cloud_check import check_grasps
 from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
@@ -370,6 +372,45 @@ class GraspPlanner:
                 limit=cfg.max_ranked - len(valid),
             )
             n_eval += sum(fb_cands.rejected.values()) + fb_checked
+        box_cands, box_valid, box_opening = CandidateSet.empty(), [], np.zeros(0)
+        served |= {int(fb_cands.instance_id[i]) for i, _, _ in fb_valid}
+        room = cfg.max_ranked - len(valid) - len(fb_valid)
+        if cfg.box_fallback and self.offers_cloud_fallback and room > 0:
+            t = time.perf_counter()
+            boxes = cloud_boxes(objects, bin_geometry)
+            boxed = [
+                dataclasses.replace(o, sq=boxes[o.instance_id], quality=None)
+                for o in target_objs
+                if o.instance_id not in served and o.instance_id in boxes
+            ]
+            box_cands = self.generate(boxed, bin_geometry)
+            for k, v in box_cands.rejected.items():
+                rejections[k] += v
+            n_sampled += len(box_cands) + sum(box_cands.rejected.values())
+            box_turn = contact_misalignment_deg(box_cands, {o.instance_id: o.sq for o in boxed})
+            box_order = rank(
+                box_cands.top_down,
+                box_cands.com_distance,
+                cfg.top_down_tol,
+                self._tier(box_cands.width, box_turn),
+                box_turn,
+                cfg.com_resolution,
+            )
+            timings["box_grasps"] = 1e3 * (time.perf_counter() - t)
+            box_opening = np.array(box_cands.opening, dtype=float)
+            box_valid, box_checked = self._check(
+                box_cands,
+                box_order,
+                box_opening,
+                clouds,
+                pscene,
+                T_world_base,
+                q_seed,
+                rejections,
+                stage_s,
+                limit=room,
+            )
+            n_eval += sum(box_cands.rejected.values()) + box_checked
         for stage, seconds in stage_s.items():
             timings[stage] = 1e3 * seconds
         if T_world_base is None:
@@ -390,6 +431,11 @@ class GraspPlanner:
         ranked += tuple(
             self._candidate(fb_cands, entry, nan, fb_opening, source="cloud")
             for entry in fb_valid[: cfg.max_ranked - len(ranked)]
+        )
+        nan = np.full(len(box_cands), np.nan)
+        ranked += tuple(
+            self._candidate(box_cands, entry, nan, box_opening, source="box")
+            for entry in box_valid[: cfg.max_ranked - len(ranked)]
         )
         timings["ranking"] += 1e3 * (time.perf_counter() - t)
         timings["total"] = 1e3 * (time.perf_counter() - t_all)

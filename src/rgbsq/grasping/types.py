@@ -147,7 +147,8 @@ class GraspCandidate:
     q_pregrasp, q_grasp, q_lift: (6,) UR5e joint angles [rad] of one consistent IK branch,
         None when reachability was not evaluated (e.g. no T_world_base given).
     source: "sq", "cloud" (the SQ planner's fallback read off the measured cloud,
-        :mod:`rgbsq.grasping.cloud_grasps`) or a baseline name.
+        :mod:`rgbsq.grasping.cloud_grasps`), "box" (its fallback on the cloud's box,
+        ``GraspPlannerConfig.box_fallback``) or a baseline name.
     """
 
     T_world_tcp: np.ndarray

@@ -47,6 +47,10 @@ grasp_planner_node:
     # round or blocked objects, where cloud grasps failed under ToF noise (see the README)
     cloud_fallback: true
     cloud_fallback_max_top_m: 0.02
+    # objects still left with no valid grasp get the SQ sampler's grasps on the box of their
+    # measured cloud (rgbsq.grasping.cloud_box, what the obb baseline plans on), without the
+    # quality gate, ranked after every other grasp (source "box"; see the README)
+    box_fallback: true
     # grasps whose closing axis turns more than square_tol_deg off the faces at its contacts
     # (SQ grasps: the SQ's normals; cloud grasps: the footprint's sides) rank after the square
     # ones of their top-down tie group: a pad closing at an angle onto a flat face holds it by

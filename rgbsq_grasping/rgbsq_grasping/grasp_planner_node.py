@@ -222,6 +222,18 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "box_fallback",
+            True,
+            d(
+                description=(
+                    "objects still left with no valid grasp get the SQ sampler's grasps on the"
+                    " gravity-aligned box of their measured cloud (what the obb baseline plans"
+                    " on), no quality gate, ranked after every other grasp"
+                ),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "cloud_fallback_max_top_m",
             0.02,
             d(
@@ -299,6 +311,7 @@ class GraspPlannerNode(Node):
             finger_clearance=p("finger_clearance_m").value,
             cloud_fallback=p("cloud_fallback").value,
             cloud_fallback_max_top=p("cloud_fallback_max_top_m").value,
+            box_fallback=p("box_fallback").value,
             square_tol_deg=p("square_tol_deg").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )

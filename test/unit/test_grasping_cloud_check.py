@@ -62,7 +62,9 @@ def test_planner_rejects_grasps_of_a_fit_that_misses_the_observed_object():
     cloud = _top_cloud(true_sq)
     shifted_fit = _box(centre=(0.58, 0.0, 0.03))  # the fit is 8 cm off the measured points
     # near top-down grasps only: a steeply tilted finger can still reach over to the real box
-    cfg = GraspPlannerConfig(exhaustive=True, max_tilt_deg=10.0, cloud_fallback=False)
+    cfg = GraspPlannerConfig(
+        exhaustive=True, max_tilt_deg=10.0, cloud_fallback=False, box_fallback=False
+    )
     planner = GraspPlanner(cfg)
     good = planner.plan([SceneObject(1, true_sq, cloud)], None, None)
     bad = planner.plan([SceneObject(1, shifted_fit, cloud)], None, None)

@@ -19,7 +19,7 @@ from rgbsq.grasping.cloud_grasps import (
 from rgbsq.grasping.types import BinGeometry
 from rgbsq.sq import Superquadric
 
-CFG = GraspPlannerConfig(cloud_fallback=True)
+CFG = GraspPlannerConfig(cloud_fallback=True, box_fallback=False)  # the cloud fallback alone
 BIN = BinGeometry(np.eye(4), inner_size=(0.40, 0.30, 0.15))  # floor at z = 0
 
 

@@ -289,8 +289,8 @@ def test_the_obb_baseline_plans_on_the_box_of_the_cloud_not_on_the_fitted_sq():
 
 def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_grasp():
     """A 40 x 60 mm box fitted 120 mm wide both ways: every SQ grasp is too wide for the
-    stroke. With box_fallback its cloud's box gives grasps (source "box", no quality, as
-    wide as the box), listed after the SQ grasps of a well fitted neighbour."""
+    stroke. With box_fallback (the default) its cloud's box gives grasps (source "box", no
+    quality, as wide as the box), listed after the SQ grasps of a well fitted neighbour."""
     bin_geometry = demo_bin()
     target = _obj(1, (0.5, 0.0, 0.025))
     too_wide = Superquadric(
@@ -298,7 +298,8 @@ def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_gra
     )
     fitted = SceneObject(1, too_wide, target.cloud)
     neighbour = _obj(2, (0.42, -0.08, 0.025), seed=1)
-    off = GraspPlanner(GraspPlannerConfig(exhaustive=True)).plan([fitted], BASE, bin_geometry)
+    cfg_off = GraspPlannerConfig(exhaustive=True, box_fallback=False)
+    off = GraspPlanner(cfg_off).plan([fitted], BASE, bin_geometry)
     assert off.best is None and off.rejections["too_wide"] > 0
     cfg = GraspPlannerConfig(exhaustive=True, box_fallback=True, max_ranked=200)
     alone = GraspPlanner(cfg).plan([fitted], BASE, bin_geometry)
@@ -312,6 +313,7 @@ def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_gra
     assert {s for s, _ in sources} == {"sq", "box"}
     assert max(i for i, s in enumerate(sources) if s[0] == "sq") < sources.index(("box", 1))
     # an object with an SQ grasp gets no box grasps; the baselines never fall back
+    assert GraspPlannerConfig().box_fallback
     assert all(g.source == "sq" for g in both.ranked if g.instance_id == 2)
     assert OBBPlanner(cfg).plan([fitted], BASE, bin_geometry).ranked[0].source == "obb"
 

@@ -230,7 +230,7 @@ class GraspPlannerConfig:
     finger_clearance: float = 0.004
     cloud_fallback: bool = True
     cloud_fallback_max_top: float = 0.02
-    box_fallback: bool = False
+    box_fallback: bool = True
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:

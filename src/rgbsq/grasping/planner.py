@@ -340,38 +340,19 @@ class GraspPlanner:
             ]
         else:
             unserved = []
+        checks = (clouds, pscene, T_world_base, q_seed, rejections, stage_s)
         if unserved:
             t = time.perf_counter()
             fb_cands = CandidateSet.concatenate(
                 [cloud_grasps(o.cloud, o.instance_id, cfg, bin_geometry) for o in unserved]
             )
-            for k, v in fb_cands.rejected.items():
-                rejections[k] += v
+            timings["cloud_grasps"] = 1e3 * (time.perf_counter() - t)
             n_sampled += len(fb_cands) + sum(fb_cands.rejected.values())
             fb_turn = np.zeros(len(fb_cands)) if fb_cands.turn_deg is None else fb_cands.turn_deg
-            fb_order = rank(
-                fb_cands.top_down,
-                fb_cands.com_distance,
-                cfg.top_down_tol,
-                self._tier(fb_cands.width, fb_turn),
-                np.zeros(len(fb_cands)),
-                cfg.com_resolution,
+            fb_valid, fb_opening, fb_evaluated = self._check_fallback(
+                fb_cands, fb_turn, np.zeros(len(fb_cands)), checks, cfg.max_ranked - len(valid)
             )
-            timings["cloud_grasps"] = 1e3 * (time.perf_counter() - t)
-            fb_opening = np.array(fb_cands.opening, dtype=float)
-            fb_valid, fb_checked = self._check(
-                fb_cands,
-                fb_order,
-                fb_opening,
-                clouds,
-                pscene,
-                T_world_base,
-                q_seed,
-                rejections,
-                stage_s,
-                limit=cfg.max_ranked - len(valid),
-            )
-            n_eval += sum(fb_cands.rejected.values()) + fb_checked
+            n_eval += fb_evaluated
         box_cands, box_valid, box_opening = CandidateSet.empty(), [], np.zeros(0)
         served |= {int(fb_cands.instance_id[i]) for i, _, _ in fb_valid}
         room = cfg.max_ranked - len(valid) - len(fb_valid)
@@ -384,33 +365,13 @@ class GraspPlanner:
                 if o.instance_id not in served and o.instance_id in boxes
             ]
             box_cands = self.generate(boxed, bin_geometry)
-            for k, v in box_cands.rejected.items():
-                rejections[k] += v
-            n_sampled += len(box_cands) + sum(box_cands.rejected.values())
             box_turn = contact_misalignment_deg(box_cands, {o.instance_id: o.sq for o in boxed})
-            box_order = rank(
-                box_cands.top_down,
-                box_cands.com_distance,
-                cfg.top_down_tol,
-                self._tier(box_cands.width, box_turn),
-                box_turn,
-                cfg.com_resolution,
-            )
             timings["box_grasps"] = 1e3 * (time.perf_counter() - t)
-            box_opening = np.array(box_cands.opening, dtype=float)
-            box_valid, box_checked = self._check(
-                box_cands,
-                box_order,
-                box_opening,
-                clouds,
-                pscene,
-                T_world_base,
-                q_seed,
-                rejections,
-                stage_s,
-                limit=room,
+            n_sampled += len(box_cands) + sum(box_cands.rejected.values())
+            box_valid, box_opening, box_evaluated = self._check_fallback(
+                box_cands, box_turn, box_turn, checks, room
             )
-            n_eval += sum(box_cands.rejected.values()) + box_checked
+            n_eval += box_evaluated
         for stage, seconds in stage_s.items():
             timings[stage] = 1e3 * seconds
         if T_world_base is None:
@@ -458,6 +419,46 @@ class GraspPlanner:
         if self.ranks_square_first and cfg.square_tol_deg > 0.0:
             tier += (np.asarray(turn_deg) > cfg.square_tol_deg).astype(int)
         return tier
+
+    def _check_fallback(
+        self,
+        cands: CandidateSet,
+        tier_turn_deg: np.ndarray,
+        tie_turn_deg: np.ndarray,
+        checks: tuple,
+        limit: int,
+    ) -> tuple[list[tuple[int, np.ndarray | None, bool]], np.ndarray, int]:
+        """Rank a fallback's candidates (``_tier`` from ``tier_turn_deg`` (K,), ties broken by
+        ``tie_turn_deg`` (K,)) and check them as the SQ candidates are (:meth:`_check`, up to
+        ``limit`` valid). checks: (clouds, planning scene, T_world_base, q_seed, rejections,
+        stage seconds), counted into. Returns (valid entries, openings (K,) [m] widened by the
+        cloud check, candidates evaluated: the sampler's rejections and those checked)."""
+        cfg = self.config
+        clouds, pscene, T_world_base, q_seed, rejections, stage_s = checks
+        for k, v in cands.rejected.items():
+            rejections[k] += v
+        order = rank(
+            cands.top_down,
+            cands.com_distance,
+            cfg.top_down_tol,
+            self._tier(cands.width, tier_turn_deg),
+            tie_turn_deg,
+            cfg.com_resolution,
+        )
+        opening = np.array(cands.opening, dtype=float)
+        valid, checked = self._check(
+            cands,
+            order,
+            opening,
+            clouds,
+            pscene,
+            T_world_base,
+            q_seed,
+            rejections,
+            stage_s,
+            limit=limit,
+        )
+        return valid, opening, sum(cands.rejected.values()) + checked
 
     def _check(
         self,

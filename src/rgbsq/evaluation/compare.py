@@ -1,16 +1,16 @@
 """Paired comparison of ``rgbsq eval pick`` results on the same scenes (``rgbsq eval compare``).
 
 One run per planner over 8 scenes gives Wilson intervals (:func:`rgbsq.evaluation.metrics.
-wilson_ci95`) about ±5 points wide near a GSR of 1.0. Those of two planners overlap even when
-one of them leads in every scene. The planners ran on the same scenes, though, and most of a
-run's spread comes from the scenes: some are harder than others for every planner. So this
-module pairs the scenes of each method with those of the reference method. A scene is the same
-where its seed and the run options that build it (object set, object counts, depth noise, mask
-backend) are equal. For each method it reports the reference's lead, the pooled GSR (and
-clearance) of the reference minus that of the method over the paired scenes, with a 95 %
-percentile bootstrap interval: the paired scenes are drawn with replacement, and each draw
-pools its picks and attempts again. It also counts the scenes where the reference did better,
-the same or worse.
+wilson_ci95`) 6 or more points wide near a GSR of 1.0 (82 of 83: [0.935, 0.998]). Those of
+two planners overlap even when one of them leads in every scene. The planners ran on the same
+scenes, though, and much of a run's spread comes from the scenes: some are harder than others
+for every planner. So this module pairs the scenes of each method with those of the reference
+method. A scene is the same where its seed and the run options that build it (object set,
+object counts, depth noise, mask backend) are equal. For each method it reports the
+reference's lead, the pooled GSR (and clearance) of the reference minus that of the method
+over the paired scenes, with a 95 % percentile bootstrap interval: the paired scenes are drawn
+with replacement, and each draw pools its picks and attempts again. It also counts the scenes
+where the reference did better, the same or worse.
 
 A method may pool several runs (default scenes and held-out ones, say); a scene may appear only
 once per method. Scenes without a partner are listed and left out of the lead.

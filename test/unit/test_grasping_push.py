@@ -144,7 +144,10 @@ def test_the_targets_own_unsegmented_fringe_does_not_turn_or_shorten_its_push():
     (other,) = push_candidates(
         _objects(can), BIN, config=PushConfig(own_fringe=0.0), unsegmented=fringe
     )
-    assert other.distance < free.distance and abs(other.direction[0]) > 0.3
+    # the figures PushConfig.own_fringe quotes: 3/10 of the drag, turned about 50°
+    assert other.distance == pytest.approx(0.3 * free.distance)
+    turn = np.degrees(np.arccos(np.clip(other.direction @ free.direction, -1.0, 1.0)))
+    assert 45.0 < turn < 55.0
     with pytest.raises(ConfigError, match="own_fringe"):
         PushConfig(own_fringe=-0.01)
 

@@ -18,6 +18,7 @@ once per method. Scenes without a partner are listed and left out of the lead.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from rgbsq.evaluation.metrics import wilson_ci95
+from rgbsq.evaluation.metrics import overall
 
 #: the run options that decide which scene a seed builds (``EvalOptions`` field names)
 SCENE_OPTIONS = ("objects", "min_objects", "max_objects", "depth_noise", "masks")
@@ -89,24 +90,25 @@ def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[Scen
     return scenes
 
 
+#: the run figures of :func:`rgbsq.evaluation.metrics.overall` a comparison reports per method
+POOLED_KEYS = (
+    "gsr",
+    "gsr_ci95",
+    "clearance",
+    "clearance_ci95",
+    "picks",
+    "attempts",
+    "placed",
+    "objects",
+    "pushes",
+)
+
+
 def pooled(scenes: Sequence[SceneCounts]) -> dict[str, Any]:
-    """GSR and clearance pooled over ``scenes``, with 95 % Wilson intervals."""
-    picks = sum(s.picks for s in scenes)
-    attempts = sum(s.attempts for s in scenes)
-    placed = sum(s.placed for s in scenes)
-    objects = sum(s.objects for s in scenes)
-    return {
-        "scenes": len(scenes),
-        "gsr": picks / attempts if attempts else None,
-        "gsr_ci95": wilson_ci95(picks, attempts),
-        "clearance": placed / objects if objects else None,
-        "clearance_ci95": wilson_ci95(min(placed, objects), objects),
-        "picks": picks,
-        "attempts": attempts,
-        "placed": placed,
-        "objects": objects,
-        "pushes": sum(s.pushes for s in scenes),
-    }
+    """GSR and clearance pooled over ``scenes`` with 95 % Wilson intervals, as ``eval pick``
+    pools its own scenes (:func:`rgbsq.evaluation.metrics.overall`), and the scene count."""
+    figures = overall([dataclasses.asdict(s) for s in scenes], [])
+    return {"scenes": len(scenes), **{k: figures[k] for k in POOLED_KEYS}}
 
 
 def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:

@@ -26,13 +26,12 @@ cloud voxels (no SQs). No baseline has a quality gate.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.grasping.cloud_box import cloud_box, cloud_boxes
+from rgbsq.grasping.cloud_box import boxed_objects, cloud_box
 from rgbsq.grasping.cloud_grasps import min_area_rectangle, top_down_stack
 from rgbsq.grasping.planner import GraspPlanner, as_scene_objects
 from rgbsq.grasping.sampling import CandidateSet
@@ -81,13 +80,7 @@ class OBBPlanner(GraspPlanner):
             raise InvalidInputError(
                 f"bin_geometry must be a BinGeometry or None, got {type(bin_geometry).__name__}"
             )
-        objects = as_scene_objects(scene)
-        boxes = cloud_boxes(objects, bin_geometry)
-        boxed = [
-            dataclasses.replace(o, sq=boxes[o.instance_id], quality=None)
-            for o in objects
-            if o.instance_id in boxes
-        ]
+        boxed = boxed_objects(as_scene_objects(scene), bin_geometry)
         return super().plan(boxed, T_world_base, bin_geometry, q_seed, targets, unsegmented)
 
 

@@ -7,7 +7,8 @@ of the fitted SQs, and the SQ planner falls back to them for an object its SQ gi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
@@ -52,16 +53,21 @@ def cloud_box(
     return Superquadric(scales, np.full(2, SHAPE_MIN), R, t)
 
 
-def cloud_boxes(
-    objects: Sequence[SceneObject], bin_geometry: BinGeometry | None
-) -> dict[int, Superquadric]:
-    """{instance id: :func:`cloud_box` of its cloud, supported by the other objects' clouds}
-    for every object with at least 3 finite cloud points."""
+def boxed_objects(
+    objects: Sequence[SceneObject],
+    bin_geometry: BinGeometry | None,
+    only: Collection[int] | None = None,
+) -> list[SceneObject]:
+    """The objects (those whose instance id is in ``only``, default all) with each SQ replaced
+    by its cloud's :func:`cloud_box` (supported by the other objects' clouds) and no quality;
+    objects with fewer than 3 finite cloud points have no box and are left out."""
     points = np.concatenate([np.zeros((0, 3)), *(o.cloud for o in objects)])
     owner = np.repeat(np.arange(len(objects)), [len(o.cloud) for o in objects])
-    boxes = {}
+    boxed = []
     for k, o in enumerate(objects):
+        if only is not None and o.instance_id not in only:
+            continue
         box = cloud_box(o.cloud, bin_geometry, points[owner != k])
         if box is not None:
-            boxes[o.instance_id] = box
-    return boxes
+            boxed.append(dataclasses.replace(o, sq=box, quality=None))
+    return boxed

@@ -22,14 +22,13 @@ Baselines (:mod:`rgbsq.grasping.baselines`) reuse the same pipeline with their o
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.grasping.cloud_box import cloud_boxes
+from rgbsq.grasping.cloud_box import boxed_objects
 from rgbsq.grasping.cloud_check import check_grasps
 from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
@@ -356,14 +355,10 @@ class GraspPlanner:
         box_cands, box_valid, box_opening = CandidateSet.empty(), [], np.zeros(0)
         served |= {int(fb_cands.instance_id[i]) for i, _, _ in fb_valid}
         room = cfg.max_ranked - len(valid) - len(fb_valid)
-        if cfg.box_fallback and self.offers_cloud_fallback and room > 0:
+        unserved_targets = {o.instance_id for o in target_objs} - served
+        if cfg.box_fallback and self.offers_cloud_fallback and room > 0 and unserved_targets:
             t = time.perf_counter()
-            boxes = cloud_boxes(objects, bin_geometry)
-            boxed = [
-                dataclasses.replace(o, sq=boxes[o.instance_id], quality=None)
-                for o in target_objs
-                if o.instance_id not in served and o.instance_id in boxes
-            ]
+            boxed = boxed_objects(objects, bin_geometry, only=unserved_targets)
             box_cands = self.generate(boxed, bin_geometry)
             box_turn = contact_misalignment_deg(box_cands, {o.instance_id: o.sq for o in boxed})
             timings["box_grasps"] = 1e3 * (time.perf_counter() - t)

@@ -8,8 +8,19 @@ pytest.importorskip("pybullet")
 
 from rgbsq.cell import PickConfig
 from rgbsq.cell.oracle import make_planner
-from rgbsq.evaluation.inprocess import PickPhysicsOptions, run_scene
+from rgbsq.evaluation.inprocess import PickPhysicsOptions, SceneResult, run_scene, totals
 from rgbsq.evaluation.rounds import OracleRounds
+
+
+def test_run_totals_pool_the_scenes_as_eval_pick_does():
+    small = SceneResult(seed=0, n_objects=1, attempts=1, successes=1, placed=1, stop_reason="")
+    big = SceneResult(seed=1, n_objects=10, attempts=8, successes=5, placed=5, stop_reason="")
+    t = totals([small, big])
+    assert t["clearance"] == pytest.approx(6 / 11)  # a mean of the scenes would be 0.75
+    assert t["gsr"] == pytest.approx(6 / 9)
+    assert (t["placed"], t["objects"], t["attempts"]) == (6, 11, 9)
+    assert t["grasped_fit"]["n"] == 0 and t["grasped_fit"]["mte_mm"] is None
+    assert totals([])["gsr"] is None
 
 
 @pytest.mark.slow

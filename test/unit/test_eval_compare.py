@@ -82,11 +82,52 @@ def test_scenes_pair_by_seed_and_scene_options_and_the_rest_is_listed():
     assert cmp["versus_reference"]["tof"]["gsr_lead"]["value"] is None
 
 
+def _physics_result(scenes, **options):
+    """An `eval pick-physics --json` result: its scenes list their picks and count successes."""
+    rows = [
+        dict(
+            seed=seed,
+            n_objects=objects,
+            attempts=attempts,
+            successes=picks,
+            placed=placed,
+            picks=[{"outcome": "success"}] * picks,
+            pushes=[{"outcome": "success"}] * pushes,
+        )
+        for seed, picks, attempts, placed, objects, pushes in scenes
+    ]
+    return {"options": {**OPTIONS, "only": [], **options}, "scenes": rows}
+
+
+def test_pick_physics_runs_pair_among_themselves_not_with_graph_runs():
+    ref = _physics_result([(s, 10, 10, 10, 10, 1) for s in range(8)])
+    other = _physics_result([(s, 9, 10, 9, 10, 0) for s in range(8)], planner="obb")
+    channels = _physics_result([(s, 1, 1, 1, 1, 0) for s in range(8)], only=["u_channel"])
+    graph = _result([_scene(s, 10, 10, 10, 10) for s in range(8)])
+    cmp = compare_methods(
+        [
+            ("sq", [("a", ref)]),
+            ("obb", [("b", other)]),
+            ("channels", [("c", channels)]),
+            ("graph", [("g", graph)]),
+        ]
+    )
+    v = cmp["versus_reference"]
+    assert v["obb"]["paired_scenes"] == 8
+    assert v["obb"]["gsr_lead"]["value"] == pytest.approx(0.1)
+    assert v["obb"]["clearance_lead"]["value"] == pytest.approx(0.1)
+    assert cmp["methods"]["sq"]["pushes"] == 8 and cmp["methods"]["obb"]["picks"] == 72
+    assert v["channels"]["paired_scenes"] == 0  # other objects drawn: other scenes
+    assert v["graph"]["paired_scenes"] == 0  # another harness
+    assert any("(in-process, " in u for u in v["graph"]["unpaired"])
+    assert any("(graph, " in u for u in v["graph"]["unpaired"])
+
+
 def test_bad_inputs_are_clear_errors():
     ok = _result([_scene(0, 1, 1, 1, 8)])
     with pytest.raises(ValueError, match="appears twice"):
         method_scenes([("a", ok), ("b", ok)])
-    with pytest.raises(ValueError, match="not an `rgbsq eval pick` result"):
+    with pytest.raises(ValueError, match="not an `rgbsq eval pick` or `eval pick-physics` result"):
         method_scenes([("x", {"gsr": 1.0})])
     with pytest.raises(ValueError, match="lacks 'placed'"):
         method_scenes([("x", _result([{"seed": 0, "picks": 1, "attempts": 1, "objects": 1}]))])

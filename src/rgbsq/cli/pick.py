@@ -194,14 +194,16 @@ def register(sub) -> None:
     p.set_defaults(func=_eval)
     c = eval_subparsers().add_parser(
         "compare",
-        help="paired comparison of eval pick results on the same scenes (first = reference)",
+        help="paired comparison of eval pick / pick-physics results on the same scenes "
+        "(first = reference)",
     )
     c.add_argument(
         "methods",
         nargs="+",
         metavar="NAME=RUN.json[,RUN.json...]",
-        help="a method and its eval pick results (several runs pool their scenes); the first "
-        "is the reference the others are compared with",
+        help="a method and its eval pick or eval pick-physics results (several runs pool "
+        "their scenes; scenes pair within one harness); the first is the reference the "
+        "others are compared with",
     )
     c.add_argument("--draws", type=int, default=10_000, help="bootstrap draws of the scenes")
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")

@@ -1,12 +1,17 @@
-"""Paired comparison of ``rgbsq eval pick`` results on the same scenes (``rgbsq eval compare``).
+"""Paired comparison of pick evaluations on the same scenes (``rgbsq eval compare``).
+
+It reads the results of ``rgbsq eval pick`` (the node graph) and of ``rgbsq eval pick-physics``
+(the same planners and perception in one process, several times faster, so a comparison can
+afford many more scenes). Scenes pair only within one harness.
 
 One run per planner over 8 scenes gives Wilson intervals (:func:`rgbsq.evaluation.metrics.
 wilson_ci95`) 6 or more points wide near a GSR of 1.0 (82 of 83: [0.935, 0.998]). Those of
 two planners overlap even when one of them leads in every scene. The planners ran on the same
 scenes, though, and much of a run's spread comes from the scenes: some are harder than others
 for every planner. So this module pairs the scenes of each method with those of the reference
-method. A scene is the same where its seed and the run options that build it (object set,
-object counts, depth noise, mask backend) are equal. For each method it reports the
+method. A scene is the same where its harness, its seed and the run options that build it
+(object set, object counts, depth noise, mask backend, and for ``pick-physics`` the objects it
+drew ``--only``) are equal. For each method it reports the
 reference's lead, the pooled GSR (and clearance) of the reference minus that of the method
 over the paired scenes, with a 95 % percentile bootstrap interval: the paired scenes are drawn
 with replacement, and each draw pools its picks and attempts again. It also counts the scenes
@@ -29,8 +34,12 @@ import numpy as np
 
 from rgbsq.evaluation.metrics import overall
 
-#: the run options that decide which scene a seed builds (``EvalOptions`` field names)
-SCENE_OPTIONS = ("objects", "min_objects", "max_objects", "depth_noise", "masks")
+#: the run options that decide which scene a seed builds (``EvalOptions`` and
+#: ``PickPhysicsOptions`` field names; ``only`` is pick-physics' own)
+SCENE_OPTIONS = ("objects", "min_objects", "max_objects", "depth_noise", "masks", "only")
+
+#: the harness names of the scene keys
+GRAPH, IN_PROCESS = "graph", "in-process"
 
 SceneKey = tuple
 
@@ -48,38 +57,76 @@ class SceneCounts:
     source: str
 
 
-def scene_key(options: Mapping[str, Any], scene: Mapping[str, Any]) -> SceneKey:
-    """(seed, then the :data:`SCENE_OPTIONS` values) of a scene of a run with ``options``."""
-    return (int(scene["seed"]), *(str(options.get(k)) for k in SCENE_OPTIONS))
+def harness_of(result: Mapping[str, Any]) -> str:
+    """:data:`IN_PROCESS` for an ``eval pick-physics`` result (its scenes list their picks),
+    else :data:`GRAPH` (``eval pick``: its scenes count them)."""
+    scenes = result.get("scenes") or [{}]
+    return IN_PROCESS if isinstance(scenes[0].get("picks"), list) else GRAPH
+
+
+def scene_key(
+    options: Mapping[str, Any], scene: Mapping[str, Any], harness: str = GRAPH
+) -> SceneKey:
+    """(seed, harness, then the :data:`SCENE_OPTIONS` values) of a scene of a run with
+    ``options``; an option a harness does not have is ``None``, an empty ``only`` too."""
+    values = []
+    for k in SCENE_OPTIONS:
+        v = options.get(k)
+        if isinstance(v, list | tuple):
+            v = sorted(v) if v else None
+        values.append(str(v))
+    return (int(scene["seed"]), harness, *values)
 
 
 def describe_key(key: SceneKey) -> str:
-    """A scene key for people: "seed 3 (objects=builtin, ..., masks=geometric)"."""
-    rest = ", ".join(f"{k}={v}" for k, v in zip(SCENE_OPTIONS, key[1:], strict=True))
-    return f"seed {key[0]} ({rest})"
+    """A scene key for people: "seed 3 (graph, objects=builtin, ..., masks=geometric)"; options
+    that are None are left out."""
+    rest = ", ".join(
+        f"{k}={v}" for k, v in zip(SCENE_OPTIONS, key[2:], strict=True) if v != "None"
+    )
+    return f"seed {key[0]} ({key[1]}, {rest})"
+
+
+def _counts(harness: str, scene: Mapping[str, Any], source: str) -> SceneCounts:
+    """One scene's counts from either harness' scene record (KeyError when a field lacks)."""
+    if harness == IN_PROCESS:
+        return SceneCounts(
+            picks=int(scene["successes"]),
+            attempts=int(scene["attempts"]),
+            placed=int(scene["placed"]),
+            objects=int(scene["n_objects"]),
+            pushes=len(scene.get("pushes", ())),
+            source=source,
+        )
+    return SceneCounts(
+        picks=int(scene["picks"]),
+        attempts=int(scene["attempts"]),
+        placed=int(scene["placed"]),
+        objects=int(scene["objects"]),
+        pushes=int(scene.get("pushes", 0)),
+        source=source,
+    )
 
 
 def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[SceneKey, SceneCounts]:
-    """The scenes of one method's runs ((source name, ``eval pick`` result) pairs) by key.
+    """The scenes of one method's runs ((source name, ``eval pick`` or ``eval pick-physics``
+    result) pairs) by key.
 
-    Raises ValueError when a result lacks the ``eval pick`` fields, or when a scene appears
-    twice (two runs of one method on the same scenes must be compared as two methods).
+    Raises ValueError when a result lacks the fields of either, or when a scene appears twice
+    (two runs of one method on the same scenes must be compared as two methods).
     """
     scenes: dict[SceneKey, SceneCounts] = {}
     for source, result in results:
-        if "scenes" not in result or "options" not in result:
-            raise ValueError(f"{source}: not an `rgbsq eval pick` result (no scenes / options)")
+        if not isinstance(result, Mapping) or "scenes" not in result or "options" not in result:
+            raise ValueError(
+                f"{source}: not an `rgbsq eval pick` or `eval pick-physics` result "
+                "(no scenes / options)"
+            )
+        harness = harness_of(result)
         for scene in result["scenes"]:
             try:
-                key = scene_key(result["options"], scene)
-                counts = SceneCounts(
-                    picks=int(scene["picks"]),
-                    attempts=int(scene["attempts"]),
-                    placed=int(scene["placed"]),
-                    objects=int(scene["objects"]),
-                    pushes=int(scene.get("pushes", 0)),
-                    source=source,
-                )
+                key = scene_key(result["options"], scene, harness)
+                counts = _counts(harness, scene, source)
             except KeyError as err:
                 raise ValueError(f"{source}: a scene lacks {err}") from None
             if key in scenes:
@@ -172,7 +219,7 @@ def compare_methods(
     draws: int = 10_000,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Compare methods (name, its (source, ``eval pick`` result) pairs) with the first one.
+    """Compare methods (name, its (source, result) pairs) with the first one.
 
     Returns ``{"reference", "methods": {name: pooled figures of all its scenes},
     "versus_reference": {name: {"paired_scenes", "unpaired", "reference", "method",
@@ -247,7 +294,7 @@ def load_results(paths: Sequence[Path]) -> list[tuple[str, dict[str, Any]]]:
         try:
             out.append((str(p), json.loads(Path(p).read_text())))
         except (OSError, json.JSONDecodeError) as err:
-            raise ValueError(f"{p}: cannot read an eval pick result ({err})") from None
+            raise ValueError(f"{p}: cannot read a pick evaluation result ({err})") from None
     return out
 
 

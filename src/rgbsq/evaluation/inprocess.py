@@ -471,23 +471,35 @@ def run_pick_physics(
                     f"{res.placed}/{res.n_objects} placed ({res.stop_reason}; left {res.left} "
                     f"{res.rejections})"
                 )
+    return {
+        "mode": rounds.mode,
+        "options": asdict(opts),
+        "planner": opts.planner,
+        "scenes": [s.to_dict() for s in scenes],
+        **totals(scenes),
+    }
+
+
+def totals(scenes: list[SceneResult]) -> dict[str, Any]:
+    """Run figures over ``scenes``: attempts, successes, GSR, and clearance pooled like
+    ``eval pick`` (:func:`rgbsq.evaluation.metrics.overall`: objects placed over all scenes /
+    objects of all scenes, not a mean of the scenes' ratios), and the mean fit error of the
+    grasped objects."""
     attempts = sum(s.attempts for s in scenes)
     successes = sum(s.successes for s in scenes)
+    placed = sum(s.placed for s in scenes)
+    objects = sum(s.n_objects for s in scenes)
     fits = [p.fit for s in scenes for p in s.picks if p.fit]
     grasped_fit = {
         k: float(np.mean([f[k] for f in fits])) if fits else None
         for k in ("mre_deg", "mte_mm", "mcd_mm2")
     }
     return {
-        "mode": rounds.mode,
-        "options": asdict(opts),
-        "planner": opts.planner,
-        "scenes": [s.to_dict() for s in scenes],
         "attempts": attempts,
         "successes": successes,
         "gsr": successes / attempts if attempts else None,
-        "clearance": float(np.mean([s.clearance for s in scenes])),
-        "placed": sum(s.placed for s in scenes),
-        "objects": sum(s.n_objects for s in scenes),
+        "clearance": placed / objects if objects else 0.0,
+        "placed": placed,
+        "objects": objects,
         "grasped_fit": {**grasped_fit, "n": len(fits)},
     }

@@ -260,6 +260,28 @@ def test_no_transfer_to_a_drop_spot_swings_a_joint_by_more_than_the_limit():
     assert kept >= 0.8 * 27 * len(spots), kept
 
 
+def test_the_transfer_turns_the_tool_with_the_base_and_never_swings_it_up_and_out():
+    """A run leaves the wrist wherever its last picks took it: here (from a pick-physics run,
+    seed 207) wrist 3 at 5.38 rad. Carrying the grasp's world yaw to the target bin would turn
+    it past its 2 pi limit, and the elbow-up solution nearest the lift then swung the elbow and
+    wrist 1 by 2.6-2.9 rad and the TCP up to z = 1.26 m, which threw a 24 g box out of the
+    cell. Turned with the base, the wrists keep their angles and the TCP stays at the transfer
+    height."""
+    cfg = PickConfig()
+    q_lift = np.array([-0.85, -1.29, 1.35, 4.49, -1.36, 5.38])
+    T = fk_tcp(q_lift)
+    T[2, 3] = 0.146
+    top = CELL.target_bin.T_world_bin[2, 3] + cfg.transfer_height
+    for slot in range(len(place_spots(CELL, cfg))):
+        plan = plan_pick(T, 0.05, q_lift, CELL, cfg, place_slot=slot)
+        transfer = next(s for s in plan.steps if s.name == "transfer").trajectory.positions
+        dq = np.abs(transfer[-1] - transfer[0])
+        assert dq[3:].max() < 0.5, (slot, dq)  # rad: the wrists barely turn
+        assert dq[0] == dq.max(), (slot, dq)  # the shoulder pan does the transfer
+        tcp_z = np.array([fk_tcp(q)[2, 3] for q in transfer])
+        assert tcp_z.max() < top + 0.05, (slot, tcp_z.max())  # m
+
+
 def test_plan_move_home():
     q = np.array([0.3, -1.2, 1.0, -1.4, -1.57, 0.2])
     traj = plan_move(q, Q_HOME, PickConfig())

@@ -4,9 +4,13 @@ Order: open to the grasp width → joint move to ``above`` (the TCP straight abo
 ``safe_height``, clear of the bin walls) → straight down to the pre-grasp (``standoff`` along
 -approach) → straight descent to the grasp → close → straight lift (world +z) to ``safe_height``
 (at least ``lift``) → joint move to the transfer pose above the target bin → straight down to the
-place pose → open → straight retreat up. Free moves are time-optimal, jerk-limited joint moves
-(:func:`rgbsq.robot.trajectory.plan_point_to_point`) between poses that are all high above the
-bins; every move near the bins follows a straight TCP line (:func:`straight_line`).
+place pose → open → straight retreat up. The tool is carried turned about the base's z axis as
+far as the shoulder pans, so the wrists keep their angles: keeping its world yaw instead made
+wrist 3 turn as far the other way, past its limit for some runs' wrist angles, and the nearest
+elbow-up solution then swung the TCP up to 1.26 m on the way. Free moves are time-optimal,
+jerk-limited joint moves (:func:`rgbsq.robot.trajectory.plan_point_to_point`) between poses that
+are all high above the bins; every move near the bins follows a straight TCP line
+(:func:`straight_line`).
 
 IK branches: ``above`` and ``transfer`` take the elbow-up solution (the elbow above the line
 shoulder → wrist, so the upper arm stays high above the bin walls) nearest the joints before;
@@ -131,17 +135,38 @@ def place_spots(cell: CellConfig, cfg: PickConfig) -> np.ndarray:
     return (local @ b.T_world_bin.T)[:, :3]
 
 
+def base_turn(cell: CellConfig, p_world_from: np.ndarray, p_world_to: np.ndarray) -> np.ndarray:
+    """Rotation (3, 3), world frame, about the robot base's z axis by the angle the shoulder
+    pans from ``p_world_from`` to ``p_world_to`` ((3,) each [m]): a tool orientation carried
+    along turns with the base, so its wrist keeps its joint angles."""
+    T_world_base = np.asarray(cell.T_world_base, dtype=float)
+    R_wb = T_world_base[:3, :3]
+    a, b = (
+        R_wb.T @ (np.asarray(p, float) - T_world_base[:3, 3]) for p in (p_world_from, p_world_to)
+    )
+    angle = np.arctan2(b[1], b[0]) - np.arctan2(a[1], a[0])
+    c, s = np.cos(angle), np.sin(angle)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return R_wb @ Rz @ R_wb.T
+
+
 def place_poses(
     T_world_grasp: np.ndarray,
     cell: CellConfig,
     cfg: PickConfig,
     keep_orientation: bool,
     spot: np.ndarray | None = None,
+    turn_with_base: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(T_world_transfer, T_world_place) (4, 4) each, above ``spot`` ((3,) on the target bin
-    floor, world [m]; default its centre)."""
+    floor, world [m]; default its centre). The tool keeps the grasp's orientation
+    (``keep_orientation``) or only its yaw, straight down; with ``turn_with_base`` that
+    orientation is turned about the base's z axis as far as the shoulder pans from the grasp to
+    the spot (:func:`base_turn`)."""
     floor = cell.target_bin.T_world_bin[:3, 3] if spot is None else np.asarray(spot, float)
     R = T_world_grasp[:3, :3] if keep_orientation else top_down_like(T_world_grasp)
+    if turn_with_base:
+        R = base_turn(cell, T_world_grasp[:3, 3], floor) @ R
     transfer, place = np.eye(4), np.eye(4)
     transfer[:3, :3] = place[:3, :3] = R
     transfer[:3, 3] = floor + np.array([0.0, 0.0, cfg.transfer_height])
@@ -231,8 +256,11 @@ def solve_branch(
         joints[name] = q_next
     last_error, options = None, []
     spots = [None] if spot is None else [spot, None]
-    for spot_i, keep in itertools.product(spots, (True, False)):
-        transfer, place = place_poses(T_world_grasp, cell, cfg, keep_orientation=keep, spot=spot_i)
+    orientations = ((True, True), (True, False), (False, True), (False, False))
+    for spot_i, (turn, keep) in itertools.product(spots, orientations):
+        transfer, place = place_poses(
+            T_world_grasp, cell, cfg, keep_orientation=keep, spot=spot_i, turn_with_base=turn
+        )
         q_t = _near_elbow_up(T_base_world @ transfer, joints["lift"])
         q_p = None if q_t is None else _near(T_base_world @ place, q_t)
         if q_t is None or q_p is None:
@@ -244,7 +272,8 @@ def solve_branch(
         swing = float(np.max(np.abs(q_t - joints["lift"])))
         options.append((swing, transfer, place, q_t, q_p))
         if swing <= TRANSFER_SWING_MAX_RAD:
-            break  # the first option in order (spot, then centre; grasp orientation kept first)
+            break  # the first in order: spot, then centre; turned with the base, then not;
+            # grasp orientation kept, then straight down
     if not options:
         raise UnreachableGraspError("transfer", last_error or "transfer unreachable")
     # the first option in order that swings little; else the one that swings least

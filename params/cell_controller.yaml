@@ -98,7 +98,8 @@ cell_controller:
     # sample step of the trajectories sent to follow_joint_trajectory [s]
     trajectory_dt: 0.02
     # --- gripper -----------------------------------------------------------------------------------
-    # closing force [N] (20..235) and per-finger speed [m/s] (0.02..0.15)
+    # closing force [N] (20..235) and per-finger speed [m/s] (0.02..0.15); the simulated pads
+    # squeeze with at most about 19 N whatever the force (see rgbsq.sim.robot)
     grip_force: 100.0
     grip_speed: 0.10
     # gap after closing above which something is held [m] (fully closed is ~0)

@@ -51,6 +51,12 @@ grasp_planner_node:
     # measured cloud (rgbsq.grasping.cloud_box, what the obb baseline plans on), without the
     # quality gate, ranked after every other grasp (source "box"; see the README)
     box_fallback: true
+    # an SQ that leaves more than unexplained_share of its object's cloud farther than
+    # unexplained_distance_m outside it does not describe the object (an L-bracket lying on
+    # its side fitted as the plate of one arm): the object gets the box fallback's grasps
+    # instead of SQ grasps (rgbsq.grasping.quality_gate.unexplained_share); 1.0 = never
+    unexplained_share: 0.30
+    unexplained_distance_m: 0.010
     # grasps whose closing axis turns more than square_tol_deg off the faces at its contacts
     # (SQ grasps: the SQ's normals; cloud grasps: the footprint's sides) rank after the square
     # ones of their top-down tie group: a pad closing at an angle onto a flat face holds it by

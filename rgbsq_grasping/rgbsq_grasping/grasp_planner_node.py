@@ -234,6 +234,29 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "unexplained_share",
+            0.30,
+            d(
+                description=(
+                    "an SQ that leaves more than this share of its object's cloud farther than"
+                    " unexplained_distance_m outside it does not describe the object: the object"
+                    " gets the box fallback's grasps instead of SQ grasps (an L-bracket lying on"
+                    " its side fitted as one arm's plate); 1.0 = never"
+                ),
+                floating_point_range=_range(0.0, 1.0),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "unexplained_distance_m",
+            0.010,
+            d(
+                description="see unexplained_share [m]",
+                floating_point_range=_range(0.0, 0.1),
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "cloud_fallback_max_top_m",
             0.02,
             d(
@@ -312,6 +335,8 @@ class GraspPlannerNode(Node):
             cloud_fallback=p("cloud_fallback").value,
             cloud_fallback_max_top=p("cloud_fallback_max_top_m").value,
             box_fallback=p("box_fallback").value,
+            unexplained_share=p("unexplained_share").value,
+            unexplained_distance=p("unexplained_distance_m").value,
             square_tol_deg=p("square_tol_deg").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rgbsq.errors import InvalidInputError
 from rgbsq.grasping import REJECTION_REASONS, GraspPlanner, GraspPlannerConfig, SceneObject
 from rgbsq.grasping.baselines import (
     CentroidPlanner,
@@ -15,6 +16,7 @@ from rgbsq.grasping.baselines import (
 )
 from rgbsq.grasping.demo_scene import demo_bin, demo_scene, observed_cloud
 from rgbsq.grasping.planner import _top_settled, build_scene
+from rgbsq.grasping.quality_gate import unexplained_share
 from rgbsq.robot.gripper import T_TOOL0_TCP
 from rgbsq.robot.kinematics import fk_tool0
 from rgbsq.sq import Superquadric
@@ -316,6 +318,50 @@ def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_gra
     assert GraspPlannerConfig().box_fallback
     assert all(g.source == "sq" for g in both.ranked if g.instance_id == 2)
     assert OBBPlanner(cfg).plan([fitted], BASE, bin_geometry).ranked[0].source == "obb"
+
+
+def test_an_sq_that_leaves_much_of_its_cloud_outside_gives_way_to_the_box_of_the_cloud():
+    """An L-bracket lying on its side, seen from above: a 70 x 8 mm arm along x and a 8 x 50 mm
+    arm along y at its end, 30 mm tall, fitted as the first arm alone. The quality gate passes
+    such a fit (every SQ surface point has the arm's points on it), but a third of the cloud
+    lies outside it: the object gets the grasps of its cloud's box instead of the SQ's."""
+    bin_geometry = demo_bin()
+    rng = np.random.default_rng(0)
+    arm_x = Superquadric(
+        np.array([0.035, 0.004, 0.015]), np.full(2, 0.1), np.eye(3), (0.5, 0, 0.015)
+    )
+    arm_y = Superquadric(
+        np.array([0.004, 0.025, 0.015]), np.full(2, 0.1), np.eye(3), (0.531, 0.029, 0.015)
+    )
+    cloud = np.vstack([observed_cloud(arm_x, rng), observed_cloud(arm_y, rng)])
+    cfg = GraspPlannerConfig()
+    share = unexplained_share(arm_x, cloud, cfg.unexplained_distance)
+    assert cfg.unexplained_share < share < 0.6, share  # 0.45
+    lying = SceneObject(1, arm_x, cloud)
+    res = GraspPlanner(GraspPlannerConfig(max_ranked=200)).plan([lying], BASE, bin_geometry)
+    assert res.ranked and {g.source for g in res.ranked} == {"box"}
+    assert any("leaves" in n and "no SQ grasps" in n for n in res.notes)
+    trusting = GraspPlannerConfig(max_ranked=200, unexplained_share=1.0)
+    kept = GraspPlanner(trusting).plan([lying], BASE, bin_geometry)
+    assert "sq" in {g.source for g in kept.ranked}
+    # a fit that covers its cloud keeps its SQ grasps
+    whole = _obj(2, (0.42, -0.08, 0.025), seed=1)
+    assert unexplained_share(whole.sq, whole.cloud, cfg.unexplained_distance) < 0.05
+    both = GraspPlanner(GraspPlannerConfig(max_ranked=200)).plan(
+        [lying, whole], BASE, bin_geometry
+    )
+    assert {g.source for g in both.ranked if g.instance_id == 2} == {"sq"}
+
+
+def test_unexplained_share_counts_the_points_outside_the_sq():
+    sq = Superquadric(np.array([0.02, 0.02, 0.02]), np.ones(2), np.eye(3), (0.1, 0.0, 0.0))
+    on_surface = np.array([[0.12, 0, 0], [0.1, 0.02, 0], [0.1, 0, -0.02]])
+    outside = np.array([[0.2, 0, 0], [np.nan, 0, 0]])
+    assert unexplained_share(sq, on_surface, 0.001) == 0.0
+    assert unexplained_share(sq, np.vstack([on_surface, outside]), 0.001) == pytest.approx(0.25)
+    assert unexplained_share(sq, np.zeros((0, 3)), 0.005) == 0.0
+    with pytest.raises(InvalidInputError):
+        unexplained_share(sq, on_surface, -0.001)
 
 
 def test_the_obb_baseline_closes_along_the_free_side_where_one_top_down_grasp_cannot():

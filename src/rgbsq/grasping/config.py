@@ -187,6 +187,18 @@ class GraspPlannerConfig:
         baseline plans on), no quality gate, checked the same way and listed after every
         other grasp (source "box"): a fit the quality gate turns down, or one whose faces
         the fingers cannot reach, no longer leaves a graspable object in the bin.
+      unexplained_share: an SQ that leaves more than this share of its object's measured
+        cloud farther than ``unexplained_distance`` [m] outside its surface (radial distance,
+        :func:`rgbsq.grasping.quality_gate.unexplained_share`) does not describe the object,
+        and the object gets no SQ grasps: only the fallbacks' (with box_fallback). The quality
+        gate cannot see this: it asks whether the SQ's surface has cloud points on it, not
+        whether the cloud has SQ around it. An L-bracket lying on its side, fitted as the thin
+        plate of one arm, left 33-36 % of its cloud more than 10 mm outside, and SQ grasps
+        across such a plate's length dropped it in 7 of 13 picks (seeds 200-223, in process,
+        two runs); the other fits of its scene left at most 13 % outside (``rgbsq eval
+        pick-physics --perception pipeline --seed 208``; under ToF noise up to 50 %: a mug and
+        a long box fitted off their clouds). 1.0 = never.
+      unexplained_distance: [m] see unexplained_share (beyond fit error and depth noise).
     """
 
     spin_step_deg: float = 15.0
@@ -231,6 +243,8 @@ class GraspPlannerConfig:
     cloud_fallback: bool = True
     cloud_fallback_max_top: float = 0.02
     box_fallback: bool = True
+    unexplained_share: float = 0.30
+    unexplained_distance: float = 0.010
     gripper: GripperGeometry = GripperGeometry()
 
     def __post_init__(self) -> None:
@@ -271,6 +285,8 @@ class GraspPlannerConfig:
             "square_tol_deg": (0.0, 90.0),
             "max_ranked": (1, 100000),
             "cloud_fallback_max_top": (0.0, 1.0),
+            "unexplained_share": (0.0, 1.0),
+            "unexplained_distance": (0.0, 0.1),
         }
         for f in fields(self):
             if f.name in ranges:

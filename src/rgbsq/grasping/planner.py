@@ -33,7 +33,7 @@ from rgbsq.grasping.cloud_check import check_grasps
 from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
 from rgbsq.grasping.planning_scene import CollisionReport, PlanningScene
-from rgbsq.grasping.quality_gate import RegionQuality, gate
+from rgbsq.grasping.quality_gate import RegionQuality, gate, unexplained_share
 from rgbsq.grasping.ranking import places_in_group, rank
 from rgbsq.grasping.reachability import check_reach
 from rgbsq.grasping.sampling import CandidateSet, sample_sq_grasps
@@ -268,7 +268,10 @@ class GraspPlanner:
         timings["scene"] = 1e3 * (time.perf_counter() - t)
 
         t = time.perf_counter()
-        cands = self.generate(target_objs, bin_geometry)
+        undescribed = self._undescribed(target_objs)
+        cands = self.generate(
+            [o for o in target_objs if o.instance_id not in undescribed], bin_geometry
+        )
         timings["sampling"] = 1e3 * (time.perf_counter() - t)
         rejections = dict.fromkeys(REJECTION_REASONS, 0)
         for k, v in cands.rejected.items():
@@ -277,6 +280,10 @@ class GraspPlanner:
 
         t = time.perf_counter()
         passes, qual, notes = self.quality(target_objs, cands)
+        notes += [
+            f"object {i}: its SQ leaves {share:.0%} of its cloud outside: no SQ grasps"
+            for i, share in sorted(undescribed.items())
+        ]
         rejections["low_quality"] += int(np.count_nonzero(~passes))
         timings["quality"] = 1e3 * (time.perf_counter() - t)
         keep = np.nonzero(passes)[0]
@@ -404,6 +411,20 @@ class GraspPlanner:
             timings_ms=timings,
             notes=tuple(notes),
         )
+
+    def _undescribed(self, objects: Sequence[SceneObject]) -> dict[int, float]:
+        """Instance id -> unexplained share of the objects whose SQ leaves more than
+        ``unexplained_share`` of their cloud outside (:func:`unexplained_share`): they get
+        no SQ grasps, only the fallbacks'. Only with the box fallback, which serves them;
+        the baselines plan on their own shapes."""
+        cfg = self.config
+        if not (self.offers_cloud_fallback and cfg.box_fallback) or cfg.unexplained_share >= 1:
+            return {}
+        shares = {
+            o.instance_id: unexplained_share(o.sq, o.cloud, cfg.unexplained_distance)
+            for o in objects
+        }
+        return {i: v for i, v in shares.items() if v > cfg.unexplained_share}
 
     def _tier(self, width: np.ndarray, turn_deg: np.ndarray) -> np.ndarray:
         """(K,) int ranking tier inside a top-down tie group, lower first: +1 when the

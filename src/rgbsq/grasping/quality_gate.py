@@ -6,6 +6,10 @@ cubic grid of edge ``region_size`` (the paper's "N regions, N based on the size 
 region definition is not published, superquadrics.md §8), and each region gets the mean C̄_k.
 A grasp's two contacts fall into the region of their nearest sample; the grasp passes when both
 regions have C̄_k > sigma, and its ``quality`` is the smaller of the two means.
+
+The gate asks whether the SQ's surface has cloud points on it. :func:`unexplained_share` asks
+the converse, whether the cloud has the SQ around it: a thin plate fitted to one arm of an
+L-bracket is all supported by points, yet leaves the other arm's points outside.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from scipy.spatial import cKDTree
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.types import SurfaceQuality
+from rgbsq.sq import Superquadric
+from rgbsq.sq.implicit import radial_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,3 +71,17 @@ def gate(
         return np.ones(k, dtype=bool), np.full(k, np.nan)
     q = region_quality.contact_quality(contacts).min(axis=1)
     return q > sigma, q
+
+
+def unexplained_share(sq: Superquadric, cloud: np.ndarray, distance: float) -> float:
+    """Share of the finite points of ``cloud`` (N, 3) [m, world] that lie more than ``distance``
+    [m] outside ``sq`` (world frame), by radial distance (:func:`rgbsq.sq.implicit.
+    radial_distance`, an upper bound on the Euclidean one); 0.0 without finite points."""
+    if distance < 0:
+        raise InvalidInputError(f"distance must be >= 0 m, got {distance}")
+    pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        return 0.0
+    local = (pts - sq.translation) @ sq.rotation
+    return float(np.mean(radial_distance(local, sq.scales, sq.shapes) > distance))

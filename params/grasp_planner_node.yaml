@@ -54,8 +54,9 @@ grasp_planner_node:
     # an SQ that leaves more than unexplained_share of its object's cloud farther than
     # unexplained_distance_m outside it does not describe the object (an L-bracket lying on
     # its side fitted as the plate of one arm): the object gets the box fallback's grasps
-    # instead of SQ grasps (rgbsq.grasping.quality_gate.unexplained_share); 1.0 = never
-    unexplained_share: 0.30
+    # instead of SQ grasps (rgbsq.grasping.quality_gate.unexplained_share); 1.0 = never, the
+    # default (with 0.30 a mask holding two objects lost both their grasps; see the README)
+    unexplained_share: 1.0
     unexplained_distance_m: 0.010
     # grasps whose closing axis turns more than square_tol_deg off the faces at its contacts
     # (SQ grasps: the SQ's normals; cloud grasps: the footprint's sides) rank after the square

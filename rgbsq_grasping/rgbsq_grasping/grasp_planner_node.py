@@ -235,13 +235,14 @@ class GraspPlannerNode(Node):
         )
         self.declare_parameter(
             "unexplained_share",
-            0.30,
+            1.0,
             d(
                 description=(
                     "an SQ that leaves more than this share of its object's cloud farther than"
                     " unexplained_distance_m outside it does not describe the object: the object"
                     " gets the box fallback's grasps instead of SQ grasps (an L-bracket lying on"
-                    " its side fitted as one arm's plate); 1.0 = never"
+                    " its side fitted as one arm's plate); 1.0 = never (the default: see the"
+                    " README)"
                 ),
                 floating_point_range=_range(0.0, 1.0),
                 read_only=True,

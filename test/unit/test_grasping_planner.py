@@ -323,8 +323,9 @@ def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_gra
 def test_an_sq_that_leaves_much_of_its_cloud_outside_gives_way_to_the_box_of_the_cloud():
     """An L-bracket lying on its side, seen from above: a 70 x 8 mm arm along x and a 8 x 50 mm
     arm along y at its end, 30 mm tall, fitted as the first arm alone. The quality gate passes
-    such a fit (every SQ surface point has the arm's points on it), but a third of the cloud
-    lies outside it: the object gets the grasps of its cloud's box instead of the SQ's."""
+    such a fit (every SQ surface point has the arm's points on it), but nearly half the cloud
+    lies outside it. With unexplained_share (off by default) the object gets the grasps of
+    its cloud's box instead of the SQ's."""
     bin_geometry = demo_bin()
     rng = np.random.default_rng(0)
     arm_x = Superquadric(
@@ -334,23 +335,21 @@ def test_an_sq_that_leaves_much_of_its_cloud_outside_gives_way_to_the_box_of_the
         np.array([0.004, 0.025, 0.015]), np.full(2, 0.1), np.eye(3), (0.531, 0.029, 0.015)
     )
     cloud = np.vstack([observed_cloud(arm_x, rng), observed_cloud(arm_y, rng)])
-    cfg = GraspPlannerConfig()
+    cfg = GraspPlannerConfig(max_ranked=200, unexplained_share=0.30)
     share = unexplained_share(arm_x, cloud, cfg.unexplained_distance)
     assert cfg.unexplained_share < share < 0.6, share  # 0.45
     lying = SceneObject(1, arm_x, cloud)
-    res = GraspPlanner(GraspPlannerConfig(max_ranked=200)).plan([lying], BASE, bin_geometry)
+    res = GraspPlanner(cfg).plan([lying], BASE, bin_geometry)
     assert res.ranked and {g.source for g in res.ranked} == {"box"}
     assert any("leaves" in n and "no SQ grasps" in n for n in res.notes)
-    trusting = GraspPlannerConfig(max_ranked=200, unexplained_share=1.0)
-    kept = GraspPlanner(trusting).plan([lying], BASE, bin_geometry)
-    assert "sq" in {g.source for g in kept.ranked}
+    kept = GraspPlanner(GraspPlannerConfig(max_ranked=200)).plan([lying], BASE, bin_geometry)
+    assert "sq" in {g.source for g in kept.ranked}  # off by default
     # a fit that covers its cloud keeps its SQ grasps
     whole = _obj(2, (0.42, -0.08, 0.025), seed=1)
     assert unexplained_share(whole.sq, whole.cloud, cfg.unexplained_distance) < 0.05
-    both = GraspPlanner(GraspPlannerConfig(max_ranked=200)).plan(
-        [lying, whole], BASE, bin_geometry
-    )
+    both = GraspPlanner(cfg).plan([lying, whole], BASE, bin_geometry)
     assert {g.source for g in both.ranked if g.instance_id == 2} == {"sq"}
+    assert {g.source for g in both.ranked if g.instance_id == 1} <= {"box"}
 
 
 def test_unexplained_share_counts_the_points_outside_the_sq():

@@ -197,7 +197,12 @@ class GraspPlannerConfig:
         across such a plate's length dropped it in 7 of 13 picks (seeds 200-223, in process,
         two runs); the other fits of its scene left at most 13 % outside (``rgbsq eval
         pick-physics --perception pipeline --seed 208``; under ToF noise up to 50 %: a mug and
-        a long box fitted off their clouds). 1.0 = never.
+        a long box fitted off their clouds). Off (1.0 = never) by default: in one in-process
+        run over those seeds with 0.30 the L-brackets were picked 10 of 12 times, but the run
+        placed 248 of 263 objects against 257 and 258 without the rule, and one scene stopped
+        with five objects left and no grasp: an instance whose mask holds two objects leaves
+        much of its cloud outside an SQ fitted to one of them, and the box of both is too wide
+        for the stroke where the SQ's grasps had served.
       unexplained_distance: [m] see unexplained_share (beyond fit error and depth noise).
     """
 
@@ -243,7 +248,7 @@ class GraspPlannerConfig:
     cloud_fallback: bool = True
     cloud_fallback_max_top: float = 0.02
     box_fallback: bool = True
-    unexplained_share: float = 0.30
+    unexplained_share: float = 1.0
     unexplained_distance: float = 0.010
     gripper: GripperGeometry = GripperGeometry()
 

@@ -187,22 +187,22 @@ class GraspPlannerConfig:
         baseline plans on), no quality gate, checked the same way and listed after every
         other grasp (source "box"): a fit the quality gate turns down, or one whose faces
         the fingers cannot reach, no longer leaves a graspable object in the bin.
-      unexplained_share: an SQ that leaves more than this share of its object's measured
-        cloud farther than ``unexplained_distance`` [m] outside its surface (radial distance,
-        :func:`rgbsq.grasping.quality_gate.unexplained_share`) does not describe the object,
-        and the object gets no SQ grasps: only the fallbacks' (with box_fallback). The quality
-        gate cannot see this: it asks whether the SQ's surface has cloud points on it, not
-        whether the cloud has SQ around it. An L-bracket lying on its side, fitted as the thin
-        plate of one arm, left 33-36 % of its cloud more than 10 mm outside, and SQ grasps
-        across such a plate's length dropped it in 7 of 13 picks (seeds 200-223, in process,
-        two runs); the other fits of its scene left at most 13 % outside (``rgbsq eval
-        pick-physics --perception pipeline --seed 208``; under ToF noise up to 50 %: a mug and
-        a long box fitted off their clouds). Off (1.0 = never) by default: in one in-process
-        run over those seeds with 0.30 the L-brackets were picked 10 of 12 times, but the run
-        placed 248 of 263 objects against 257 and 258 without the rule, and one scene stopped
-        with five objects left and no grasp: an instance whose mask holds two objects leaves
-        much of its cloud outside an SQ fitted to one of them, and the box of both is too wide
-        for the stroke where the SQ's grasps had served.
+      unexplained_share: an SQ that leaves more than this share of its object's measured cloud
+        farther than ``unexplained_distance`` [m] outside its surface (radial distance,
+        :func:`rgbsq.grasping.quality_gate.unexplained_share`) does not describe the object, and
+        the object gets no SQ grasps: only the fallbacks' (with box_fallback). The quality gate
+        cannot see this: it asks whether the SQ's surface has cloud points on it, not whether the
+        cloud has SQ around it. An L-bracket lying on its side, fitted as the thin plate of one
+        arm, left 33-36 % of its cloud more than 10 mm outside, and SQ grasps 69-75 mm wide, across
+        the bracket's length, failed 6 of 10 times (seeds 200-223, in process, two runs; its other
+        grasps 1 of 18); the other fits of its scene left at most 13 % outside (``rgbsq eval
+        pick-physics --perception pipeline --seed 208``; under ToF noise up to 50 %: a mug and a
+        long box fitted off their clouds). Off (1.0 = never) by default: in one in-process run over
+        those seeds with 0.30 the L-brackets were picked 10 of 12 times, but the run placed 248 of
+        263 objects against 257 and 258 without the rule, and one scene stopped with five objects
+        left and no grasp: an instance whose mask holds two objects leaves much of its cloud
+        outside an SQ fitted to one of them, and the box of both is too wide for the stroke where
+        the SQ's grasps had served.
       unexplained_distance: [m] see unexplained_share (beyond fit error and depth noise).
     """
 

@@ -247,8 +247,11 @@ def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_p
         first, second = (r["extra"] for r in records)
         assert first["plan_sent_ahead"] is False, first  # nothing was placed before it
         assert second["plan_sent_ahead"] is ahead, second
-        if ahead:  # sent as soon as the carrying arm had left the source bin's view
-            assert 0.0 < second["plan_sent_at_transfer"] < 1.0, second
+        if ahead:  # sent as soon as the carrying arm had left the source bin's view: during
+            # the transfer move, at its last sample when the worker's view check of the path
+            # finished only then (seen once on a loaded CI machine); that the object was still
+            # carried is checked on the stand-in's message below
+            assert 0.0 < second["plan_sent_at_transfer"] <= 1.0, second
         assert "in neither bin 0" in first["plan_message"], first["plan_message"]
         held_at_request[ahead] = second["plan_message"]
         node_graph.stop(["cell_controller"])

@@ -195,14 +195,14 @@ class GraspPlannerConfig:
         cloud has SQ around it. An L-bracket lying on its side, fitted as the thin plate of one
         arm, left 33-36 % of its cloud more than 10 mm outside, and SQ grasps 69-75 mm wide, across
         the bracket's length, failed 6 of 10 times (seeds 200-223, in process, two runs; its other
-        grasps 1 of 18); the other fits of its scene left at most 13 % outside (``rgbsq eval
-        pick-physics --perception pipeline --seed 208``; under ToF noise up to 50 %: a mug and a
-        long box fitted off their clouds). Off (1.0 = never) by default: in one in-process run over
-        those seeds with 0.30 the L-brackets were picked 10 of 12 times, but the run placed 248 of
-        263 objects against 257 and 258 without the rule, and one scene stopped with five objects
-        left and no grasp: an instance whose mask holds two objects leaves much of its cloud
-        outside an SQ fitted to one of them, and the box of both is too wide for the stroke where
-        the SQ's grasps had served.
+        grasps 1 of 18); the other fits of its scene left at most 13 % outside (the planning rounds
+        of ``rgbsq eval pick-physics --perception pipeline --seed 208``, read by a throwaway
+        script; under ToF noise up to 50 %: a mug and a long box fitted off their clouds). Off (1.0
+        = never) by default: in one in-process run over those seeds with 0.30 the L-brackets were
+        picked 10 of 12 times, but the run placed 248 of 263 objects against 257 and 258 without
+        the rule, and one scene stopped with five objects left and no grasp: an instance whose mask
+        holds two objects leaves much of its cloud outside an SQ fitted to one of them, and the box
+        of both is too wide for the stroke where the SQ's grasps had served.
       unexplained_distance: [m] see unexplained_share (beyond fit error and depth noise).
     """
 

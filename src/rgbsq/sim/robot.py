@@ -6,15 +6,16 @@ finger linkage). The arm is position-controlled with the UR5e joint torque limit
 and pi rad/s; each pad is position-controlled with the commanded grip force (20-235 N) as its
 force limit and the commanded closing speed (20-150 mm/s) as its velocity limit.
 
-The squeeze on a blocked object is not the commanded force, though. PyBullet's joint motor adds
-at most the pad's mass times its target speed per solver iteration, so in the cell (10 solver
+The squeeze on a blocked object is not the commanded force, though. PyBullet's joint motor adds at
+most the pad's mass times its target speed per solver iteration, so in the cell (10 solver
 iterations, 80 g pads, 100 mm/s) the pads press with about 10 x 0.08 kg x 0.1 m/s / (1/240 s)
-= 19 N: measured 15-16 N on a 24 g box for commands of 100 and 235 N (20 N for a command of
-20 N), and 63 N with 50 iterations. Raising the motor's target speed while a pad touches
-something brings the squeeze up to the command, but light objects then squirt out of the pads:
-in-process pick runs over seeds 200-210 (``rgbsq eval pick-physics --perception pipeline``)
-picked 115 of 130 against 117 of 125. So simulated grasps hold with about the 2F-85's least
-force (20 N), whatever ``grip_force`` says; a real cell's grip is firmer.
+= 19 N: measured (a throwaway PyBullet world, not in the repository) 15-16 N on a 24 g box for
+commands of 100 and 235 N (20 N for a command of 20 N), and 63 N with 50 iterations. Raising the
+motor's target speed while a pad touches something (a throwaway patch) brings the squeeze up to the
+command, but light objects then squirt out of the pads: in-process pick runs over seeds 200-210
+(``rgbsq eval pick-physics --perception pipeline``) picked 115 of 130 against 117 of 125. So
+simulated grasps hold with about the 2F-85's least force (20 N), whatever ``grip_force`` says; a
+real cell's grip is firmer.
 
 Pad contact (PyBullet multiplies the two bodies' friction coefficients): lateral 1.0 like
 silicone on most rigid objects, torsional ``spinning`` 0.01 m-scale and rolling 1e-4, and a

@@ -114,3 +114,37 @@ def test_cell_source_pairs_lie_on_gt_surface(tmp_path):
         )
         d = np.abs(gt.radial_distance(te.points[i].astype(float)))
         assert np.median(d) < 0.1 * gt.scales.max()  # fitted GT for mesh objects: loose bound
+
+
+def test_each_pair_carries_the_floor_its_object_rests_on(tmp_path):
+    from rgbsq.sq import Superquadric
+
+    cfg = DatasetConfig(n_train=0, n_test=12, pairs_per_shard=12, n_points=64, n_catalogue=30)
+    generate(tmp_path, cfg, workers=1, progress=False)
+    te = load_split(tmp_path, "test")
+    assert te.floor.shape == (12, 4) and np.isfinite(te.floor).all()
+    lowest = []
+    for i in range(12):
+        gt = Superquadric(
+            te.scales[i].astype(float),
+            te.shapes[i].astype(float),
+            te.rotation[i].astype(float),
+            te.translation[i].astype(float),
+        )
+        heights = gt.sample_surface(3000) @ te.floor[i, :3] + te.floor[i, 3]
+        lowest.append(heights.min())
+        assert heights.min() > -0.003  # nothing lies in the floor
+        above = te.points[i] @ te.floor[i, :3] + te.floor[i, 3]
+        assert above.min() > -0.003
+    iso = ~te.clutter
+    assert iso.any() and np.all(np.abs(np.asarray(lowest)[iso]) < 0.003)  # alone: on the floor
+
+
+def test_shards_written_before_the_floor_load_with_an_unknown_floor(tmp_path):
+    generate(tmp_path, CFG, workers=1, progress=False, max_shards=1)
+    shard = sorted(tmp_path.glob("train/*.npz"))[0]
+    with np.load(shard) as z:
+        old = {k: z[k] for k in z.files if k != "floor"}
+    np.savez(shard, **old)
+    data = load_split(tmp_path, "train")
+    assert data.floor.shape == (len(data), 4) and np.isnan(data.floor).all()

@@ -88,3 +88,49 @@ def test_quality_per_point_and_regions() -> None:
     assert rq.mean_quality.shape == (12,) and rq.sizes.sum() == 2000
     assert rq.mean_quality.max() > 0.8 and rq.mean_quality.min() < 0.3
     assert np.array_equal(rq.region_of(rq.centres), np.arange(12))
+
+
+def _resting_box_seen_from_above():
+    """A 10 x 8 x 3 cm box lying on a floor 0.6 m below the camera (camera frame: +z down)."""
+    gt = Superquadric((0.05, 0.04, 0.015), (0.2, 0.2), np.eye(3), [0.01, -0.02, 0.585])
+    floor = np.array([0.0, 0.0, -1.0, 0.6])  # height above the floor: 0.6 - z
+    return gt, _partial(gt, noise=0.0005), floor
+
+
+def _sink_below(sq: Superquadric, floor: np.ndarray) -> float:
+    """How far [m] the SQ's surface reaches below the floor plane."""
+    return float(max(0.0, -(sq.sample_surface(3000) @ floor[:3] + floor[3]).min()))
+
+
+def test_the_floor_term_keeps_a_too_thick_start_out_of_the_floor() -> None:
+    # a start 8 cm thick with the box's top face where it was seen: 5 cm of it below the floor.
+    # Nothing in a view from above contradicts the thickness, so without the floor it stays
+    gt, cloud, floor = _resting_box_seen_from_above()
+    thick = gt.replace(scales=np.array([0.05, 0.04, 0.04]), translation=np.r_[0.01, -0.02, 0.61])
+    free = fit_superquadric(cloud, init=thick, prior_weight=0.002).superquadric
+    held = fit_superquadric(cloud, init=thick, prior_weight=0.002, floor=floor).superquadric
+    assert _sink_below(free, floor) > 0.02  # the case the floor term exists for
+    assert _sink_below(held, floor) < 0.004  # the 2 mm of slack plus the grid's reach
+    e_free, e_held = sq_errors(free, gt), sq_errors(held, gt)
+    assert e_held.mte_mm < 5.0 and e_held.mte_mm < 0.3 * e_free.mte_mm
+    assert e_held.mcd_mm2 < 0.3 * e_free.mcd_mm2
+    # the plane's scale does not matter: it is normalised
+    same = fit_superquadric(cloud, init=thick, prior_weight=0.002, floor=3.0 * floor)
+    assert same.superquadric.allclose(held, atol=1e-6)
+
+
+def test_a_floor_under_the_object_leaves_a_good_fit_alone() -> None:
+    gt, cloud, floor = _resting_box_seen_from_above()
+    plain = fit_superquadric(cloud, init=gt, prior_weight=0.002).superquadric
+    held = fit_superquadric(cloud, init=gt, prior_weight=0.002, floor=floor).superquadric
+    assert sq_errors(plain, gt).mte_mm < 1.5
+    assert sq_errors(held, plain).mte_mm < 0.5 and sq_errors(held, plain).mre_deg < 1.0
+
+
+@pytest.mark.parametrize(
+    "bad", [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, np.nan], "floor"]
+)
+def test_a_malformed_floor_plane_is_refused(bad) -> None:
+    gt, cloud, _floor = _resting_box_seen_from_above()
+    with pytest.raises(InvalidInputError, match="floor plane"):
+        fit_superquadric(cloud, init=gt, floor=bad)

@@ -60,6 +60,7 @@ def test_clutter_overlap_counts_pairs_sunk_into_each_other():
         clutter=np.array([True, True, True, False]),
         scene=np.array([0, 0, 0, 1]),
         view=np.zeros(n, dtype=int),
+        floor=np.full((n, 4), np.nan),
     )
     out = clutter_overlap(data)
     assert out["pairs"] == 3

@@ -224,3 +224,39 @@ def test_second_look_turns_the_cloud_about_the_ray_and_its_guess_back(tiny_model
     for bad in (-1.0, 360.0, float("nan")):
         with pytest.raises(ConfigError, match="second_look_deg"):
             FitterConfig(second_look_deg=bad)
+
+
+def _sink_below(sq: Superquadric, floor: np.ndarray) -> float:
+    return float(max(0.0, -(sq.sample_surface(3000) @ floor[:3] + floor[3]).min()))
+
+
+def test_the_floor_is_used_in_every_instance_frame_and_a_bad_plane_is_refused(tiny_models):
+    from rgbsq.errors import InvalidInputError
+    from rgbsq.fitting.dataset_sources import floor_in_camera
+
+    # the plane is put 1 cm above the floor the objects stand on: their hidden bottoms
+    # reach through it unless the fit is kept out, in whichever frame the clouds come
+    _objs, clouds, _, T_wc = _scene()
+    fitter = SceneFitter(FitterConfig(method="full", checkpoint_dir=str(tiny_models)))
+    floor_cam = floor_in_camera(T_wc, 0.01)
+    cam = [(k, pts, None) for k, pts in clouds.items()]
+    world = [(k, pts @ T_wc[:3, :3].T + T_wc[:3, 3], T_wc[:3, 3]) for k, pts in clouds.items()]
+    free = fitter.fit_instances(cam)
+    held = fitter.fit_instances(cam, floor=floor_cam)
+    held_w = fitter.fit_instances(world, floor=[0.0, 0.0, 1.0, -0.01])
+    for f, h, hw in zip(free, held, held_w, strict=True):
+        sunk = _sink_below(f.superquadric, floor_cam)
+        assert sunk > 0.006  # what it would have been
+        # a soft term (2 mm free): it trades a few mm against the cloud's own terms
+        assert _sink_below(h.superquadric, floor_cam) < min(0.005, 0.6 * sunk)
+        back = hw.superquadric.transformed(np.linalg.inv(T_wc))
+        assert sq_errors(back, h.superquadric).mte_mm < 0.5
+    off = SceneFitter(
+        FitterConfig(method="full", checkpoint_dir=str(tiny_models), floor_weight=0.0)
+    )
+    for f, o in zip(free, off.fit_instances(cam, floor=floor_cam), strict=True):
+        assert o.superquadric.allclose(f.superquadric)
+    with pytest.raises(InvalidInputError, match="floor plane"):
+        fitter.fit_instances(cam, floor=[0.0, 0.0, 0.0, 1.0])
+    with pytest.raises(ConfigError, match="floor_weight"):
+        FitterConfig(floor_weight=-1.0)

@@ -73,6 +73,7 @@ def _eval_fit(args: argparse.Namespace) -> int:
         workers=args.workers,
         placement=args.placement,
         second_look_deg=args.second_look_deg,
+        floor_weight=args.floor_weight,
     )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
@@ -142,6 +143,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         help="the network methods' second look (FitterConfig.second_look_deg; 0: off)",
+    )
+    ev.add_argument(
+        "--floor-weight",
+        type=float,
+        default=None,
+        help="weight of the refinement's floor term, every method (FitterConfig.floor_weight; "
+        "0: the fits ignore the floor)",
     )
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_eval_fit)

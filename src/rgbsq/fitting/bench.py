@@ -1,7 +1,8 @@
 """``rgbsq bench fit``: per-instance latency of the fitting stages on 10-instance scenes.
 
 Scenes are pure-SQ ray-cast scenes of unseen (test-split) objects, 10 objects each, top-down
-view, with 1 mm noise. Stages (per instance, in ms; median and 95th percentile over instances):
+view, with 1 mm noise; every fit is given the scene's floor plane, as in the cell. Stages
+(per instance, in ms; median and 95th percentile over instances):
 
 - ``preprocess``: validation + support plane + outlier removal + FPS;
 - ``network_b1``: the network on one instance at a time (batch 1);
@@ -25,10 +26,14 @@ import numpy as np
 from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
 
 
-def bench_scenes(n_scenes: int, n_objects: int = 10, seed: int = 77) -> list[list[np.ndarray]]:
-    """``n_scenes`` lists of instance clouds (camera frame, [m]) with up to ``n_objects`` each."""
+def bench_scenes(
+    n_scenes: int, n_objects: int = 10, seed: int = 77
+) -> list[tuple[list[np.ndarray], np.ndarray]]:
+    """``n_scenes`` of (instance clouds (camera frame, [m]), up to ``n_objects``; the floor
+    plane (4,) in the camera frame, :func:`rgbsq.fitting.dataset_sources.floor_in_camera`)."""
     from rgbsq.fitting import dataset_synth as ds
     from rgbsq.fitting.dataset import DatasetConfig, split_object_ids
+    from rgbsq.fitting.dataset_sources import floor_in_camera
 
     cfg = DatasetConfig()
     cat = ds.make_catalogue(cfg.n_catalogue, seed=cfg.seed + 1234)
@@ -37,10 +42,12 @@ def bench_scenes(n_scenes: int, n_objects: int = 10, seed: int = 77) -> list[lis
     scenes = []
     while len(scenes) < n_scenes:
         objs = ds.random_scene(rng, cat, ids, n_objects + 2)
-        clouds = ds.render_partial_clouds(objs, ds.view_poses(rng, 1)[0], cfg.min_points)
+        T_world_camera = ds.view_poses(rng, 1)[0]
+        clouds = ds.render_partial_clouds(objs, T_world_camera, cfg.min_points)
         if len(clouds) >= n_objects:
             pts = list(clouds.values())[:n_objects]
-            scenes.append([p + rng.normal(size=p.shape) * 1e-3 for p in pts])
+            noisy = [p + rng.normal(size=p.shape) * 1e-3 for p in pts]
+            scenes.append((noisy, floor_in_camera(T_world_camera, 0.0)))
     return scenes
 
 
@@ -74,11 +81,11 @@ def run_bench(
         k: [] for k in ("preprocess", "network_b1", "network_batched", "icp", "refine", "full")
     }
     stages["optim_only"] = []
-    full.fit_instances([(0, scenes[0][0], None)])  # warm-up (imports, allocator)
-    for scene in scenes:
+    full.fit_instances([(0, scenes[0][0][0], None)], floor=scenes[0][1])  # warm-up (imports)
+    for scene, floor in scenes:
         inst = [(i, p, None) for i, p in enumerate(scene)]
         t0 = time.perf_counter()
-        fits = full.fit_instances(inst)
+        fits = full.fit_instances(inst, floor=floor)
         per = 1e3 * (time.perf_counter() - t0) / len(inst)
         stages["full"] += [per] * len(inst)
         for f in fits:
@@ -89,13 +96,13 @@ def run_bench(
             fits1 = net_only.fit_instances([(i, p, None)])
             if "network" in fits1[0].timings_ms:
                 stages["network_b1"].append(fits1[0].timings_ms["network"])
-    for p in [p for scene in scenes for p in scene][:n_optim]:
-        f = optim.fit_instances([(0, p, None)])[0]
+    for p, floor in [(p, floor) for scene, floor in scenes for p in scene][:n_optim]:
+        f = optim.fit_instances([(0, p, None)], floor=floor)[0]
         if "optim" in f.timings_ms:
             stages["optim_only"].append(f.timings_ms["optim"] + f.timings_ms.get("preprocess", 0))
     out = {"stages": {k: _stats(v) for k, v in stages.items() if v}}
     out["total_ms"] = out["stages"]["full"]["median_ms"]
-    out["instances_per_scene"] = len(scenes[0])
+    out["instances_per_scene"] = len(scenes[0][0])
     out["n_scenes"] = len(scenes)
     out["threads"] = full.config.threads
     out["refine_workers"] = full.config.refine_workers

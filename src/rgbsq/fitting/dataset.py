@@ -10,7 +10,9 @@ Each shard holds M pairs: ``points`` (M, P, 3) float32 partial cloud in the came
 [m] (FPS to P points, padded by repetition when fewer were visible; ``n_raw`` keeps the true
 count), the ground-truth SQ in the same frame (``scales`` (M, 3) [m], ``shapes`` (M, 2),
 ``rotation`` (M, 3, 3) R_camera_sq, ``translation`` (M, 3) [m]), ``object_id`` (M,), ``clutter``
-(M,) (True when other objects were in the scene) and ``scene``/``view`` indices.
+(M,) (True when other objects were in the scene), ``scene``/``view`` indices and ``floor`` (M, 4)
+float32, the plane the objects rest on in the camera frame: a point p lies ``floor[:3] · p +
+floor[3]`` [m] above it (shards written before it existed load as NaN: unknown).
 
 Train and test splits are disjoint by object identity: the catalogue is split once (seeded) and
 scenes of a split only contain that split's objects.
@@ -43,6 +45,7 @@ ARRAY_KEYS = (
     "clutter",
     "scene",
     "view",
+    "floor",
 )
 
 
@@ -271,6 +274,7 @@ class PairArrays:
     clutter: np.ndarray
     scene: np.ndarray
     view: np.ndarray
+    floor: np.ndarray
 
     def __len__(self) -> int:
         return len(self.points)
@@ -295,5 +299,8 @@ def load_split(root: str | Path, split: str) -> PairArrays:
     for rel in files:
         with np.load(root / rel) as z:
             for k in ARRAY_KEYS:
-                parts[k].append(z[k])
+                if k == "floor" and k not in z:  # written before the floor was stored
+                    parts[k].append(np.full((len(z["points"]), 4), np.nan, dtype=np.float32))
+                else:
+                    parts[k].append(z[k])
     return PairArrays(**{k: np.concatenate(v) for k, v in parts.items()})

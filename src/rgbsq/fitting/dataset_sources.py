@@ -30,8 +30,16 @@ def _finish(rows: dict[str, list], n: int) -> dict[str, np.ndarray]:
         "clutter": bool,
         "scene": np.int32,
         "view": np.int8,
+        "floor": np.float32,
     }
     return {k: np.asarray(v[:n], dtype=dtypes[k]) for k, v in rows.items()}
+
+
+def floor_in_camera(T_world_camera: np.ndarray, floor_z: float) -> np.ndarray:
+    """The horizontal plane world z = ``floor_z`` [m] in the camera frame, ``[n, d]`` (4,): a
+    camera-frame point p lies ``n · p + d`` above it (n: world +z seen from the camera)."""
+    T = np.asarray(T_world_camera, dtype=float)
+    return np.r_[T[2, :3], T[2, 3] - floor_z]
 
 
 def synth_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
@@ -54,6 +62,7 @@ def synth_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
         for v, T_wc in enumerate(ds.view_poses(rng, cfg.n_views)):
             clouds = ds.render_partial_clouds(objects, T_wc, cfg.min_points)
             T_cw = np.linalg.inv(T_wc)
+            floor = floor_in_camera(T_wc, 0.0)
             for k, pts in clouds.items():
                 obj = objects[k]
                 T_cs = T_cw @ obj.T_world_sq
@@ -67,6 +76,7 @@ def synth_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
                 rows["clutter"].append(clutter)
                 rows["scene"].append(scene_i)
                 rows["view"].append(v)
+                rows["floor"].append(floor)
         scene_i += 1
         if not clutter and len(rows["points"]) > n_iso:  # trim the isolated block exactly
             for lst in rows.values():
@@ -112,6 +122,7 @@ def cell_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
     specs = [objects[i] for i in ids]  # only this split's objects can appear
     name_to_id = {objects[i].name: i for i in ids}
     cell = Cell(CellConfig(robot="off"))
+    floor_z = float(cell.config.source_bin.T_world_bin[2, 3])
     rows = _empty_lists()
     n_iso = round(cfg.isolated_fraction * job.n_pairs)
     scene_i = 0
@@ -125,6 +136,7 @@ def cell_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
             for v, cam in enumerate(_cell_views(cell.config.camera, rng, cfg.n_views)):
                 frame = cell.render_from(cam)
                 T_cw = np.linalg.inv(frame.T_world_camera)
+                floor = floor_in_camera(frame.T_world_camera, floor_z)
                 for inst in cell.instances():
                     pts = backproject(frame.depth, frame.segmentation == inst.id, frame.K)
                     if len(pts) < cfg.min_points:
@@ -140,6 +152,7 @@ def cell_shard(job, cfg, ids: list[int]) -> dict[str, np.ndarray]:
                     rows["clutter"].append(clutter)
                     rows["scene"].append(scene_i)
                     rows["view"].append(v)
+                    rows["floor"].append(floor)
             scene_i += 1
             if not clutter and len(rows["points"]) > n_iso:
                 for lst in rows.values():

@@ -29,6 +29,8 @@ from rgbsq.fitting.dataset import DatasetConfig, PairArrays, generate, load_spli
 from rgbsq.fitting.pipeline import METHODS, FitterConfig, SceneFitter
 
 EVAL_CACHE = Path(".cache/rgbsq/fit_eval")
+#: bumped when the cached pairs gain a field: 2 added each view's floor plane (same pairs)
+EVAL_SET_VERSION = 2
 NOISE_MM = 1.0
 
 
@@ -48,7 +50,7 @@ def load_eval_set(
     n_unseen: int, n_seen: int, progress: bool = False, placement: str = "stacked"
 ) -> dict[str, PairArrays]:
     """Generate (first call) or load the cached evaluation pairs; {"unseen": ..., "seen": ...}."""
-    root = EVAL_CACHE / f"u{n_unseen}_s{n_seen}_{placement}"
+    root = EVAL_CACHE / f"u{n_unseen}_s{n_seen}_{placement}_v{EVAL_SET_VERSION}"
     generate(root, eval_config(n_unseen, n_seen, placement), workers=2, progress=progress)
     return {"unseen": load_split(root, "test"), "seen": load_split(root, "train")}
 
@@ -70,12 +72,15 @@ def evaluate_method(
     seed: int = 0,
     threads: int = 2,
     second_look_deg: float = 0.0,
+    floor_weight: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Per-pair errors (n, 3) = (mRE deg, mTE mm, mCD mm^2), NaN rows for failed fits, in the
     order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); and the
     mean fit time per instance [ms]. ``threads``: torch threads and refinement threads
     (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1.
-    ``second_look_deg``: :attr:`FitterConfig.second_look_deg` of the network methods."""
+    ``second_look_deg``: :attr:`FitterConfig.second_look_deg` of the network methods.
+    Every view's fits are given the view's floor plane (``data.floor``, when known);
+    ``floor_weight``: :attr:`FitterConfig.floor_weight` (None: its default; 0: no floor)."""
     from rgbsq.metrics import sq_errors
     from rgbsq.sq import Superquadric
 
@@ -86,6 +91,7 @@ def evaluate_method(
             threads=threads,
             refine_workers=threads,
             second_look_deg=second_look_deg,
+            **({} if floor_weight is None else {"floor_weight": floor_weight}),
         )
     )
     rng = np.random.default_rng(seed)
@@ -103,8 +109,11 @@ def evaluate_method(
         inst = [(int(i), data.points[i].astype(float) + noise[i], None) for i in g]
         # the view's pairs left out of a subset still occlude the fitted ones
         ctx = [data.points[i].astype(float) + noise[i] for i in np.setdiff1d(view, g)]
+        floor = data.floor[view[0]].astype(float)
         t0 = time.perf_counter()
-        fits = fitter.fit_instances(inst, context=ctx)
+        fits = fitter.fit_instances(
+            inst, context=ctx, floor=floor if np.all(np.isfinite(floor)) else None
+        )
         t_fit += time.perf_counter() - t0
         for f in fits:
             i = f.instance_id
@@ -147,13 +156,21 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
 
     from rgbsq.errors import MissingResourceError
 
-    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look = args
+    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look, floor_w = (
+        args
+    )
     torch.set_num_threads(1)
     data = load_eval_set(n_unseen, n_seen, placement=placement)[split]
     cap = max_optim if method == "optim_only" else None
     try:
         errs, ms = evaluate_method(
-            method, data, checkpoint_dir, max_pairs=cap, threads=1, second_look_deg=second_look
+            method,
+            data,
+            checkpoint_dir,
+            max_pairs=cap,
+            threads=1,
+            second_look_deg=second_look,
+            floor_weight=floor_w,
         )
     except MissingResourceError as exc:
         return (method, split), {"missing": str(exc)}
@@ -246,10 +263,13 @@ def run_eval(
     workers: int = 2,
     placement: str = "stacked",
     second_look_deg: float = 0.0,
+    floor_weight: float | None = None,
 ) -> dict:
     """Evaluate ``methods`` (default all of METHODS); returns the ``--json`` dict.
 
     ``second_look_deg``: the network methods' :attr:`FitterConfig.second_look_deg` (echoed).
+    ``floor_weight``: every method's :attr:`FitterConfig.floor_weight` (None: its default;
+    0: the floor is not used; echoed).
 
     ``placement``: how the evaluation scenes' clutter is made
     (:func:`rgbsq.fitting.dataset_synth.random_scene`); ``"overlapping"`` gives the set the
@@ -259,8 +279,9 @@ def run_eval(
     t0 = time.perf_counter()
     sets = load_eval_set(n_unseen, n_seen, progress=progress, placement=placement)
     todo = methods or list(METHODS)
+    fw = FitterConfig().floor_weight if floor_weight is None else float(floor_weight)
     jobs = [
-        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look_deg)
+        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look_deg, fw)
         for m in todo
         for split in ("seen", "unseen")
     ]
@@ -293,6 +314,7 @@ def run_eval(
     out["noise_mm"] = NOISE_MM
     out["placement"] = placement
     out["second_look_deg"] = second_look_deg
+    out["floor_weight"] = fw
     out["clutter_overlap"] = {k: clutter_overlap(v) for k, v in sets.items()}
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if png:

@@ -22,6 +22,11 @@ Objective (points normalised to unit extent around their centroid, undone afterw
   back faces up to 0.5 and moved fits started at the true SQ by ~3 mm median, far more in
   clutter);
 * **coverage term** (``partial=False``) – the same for every grid point (symmetric Chamfer-like);
+* **floor term** (``floor=`` given) – nothing lies inside the surface the objects rest on (a
+  bin floor, a table): one residual, ``FLOOR_WEIGHT · sqrt(N) · rms`` of how far the coverage
+  grid's samples reach below that plane beyond ``floor_slack``. From one camera the underside
+  of an object is never seen, so without it a fit may sink through the floor (a too-thick
+  plate, an upright object whose hidden height is overestimated);
 * **weak prior** – log-scales and exponents pulled gently towards the start value.
 
 Parameters: ``[log a1, log a2, log a3, ε1, ε2, rotvec (3) about the start rotation, t (3)]`` with
@@ -65,6 +70,8 @@ COVERAGE_SLACK = 1.5  # partial coverage distances below this many cloud spacing
 EUCLIDEAN_CORRECTION = True  # partial surface term: radial distance x cos(ray, normal)
 SLACK_GRAZING = 0.0
 OCCLUDER_RADIUS = 2.5  # an occluder point hides rays within this many of its spacings
+FLOOR_WEIGHT = 2.0  # floor term: weight of the rms penetration (per point, like the surface)
+FLOOR_SLACK_M = 0.002  # penetrations of the floor up to this depth [m] are free (noise)
 
 
 def point_logs(points_local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -202,6 +209,10 @@ class _Problem:
         self.n = len(pts)
         self.scale_bounds = (0.0, np.inf)
         self.occ: _Occluders | None = None
+        # floor plane (normal (3,), offset, slack) in normalised coordinates: a sample p lies
+        # n·p + offset above the floor (one more residual column); None: no floor term
+        self.floor: tuple[np.ndarray, float, float] | None = None
+        self.floor_w = FLOOR_WEIGHT
         self.grid = _GRID
         self.spacing = (
             float(np.median(self.tree.query(pts, k=2)[0][:, 1])) if len(pts) > 1 else 0.0
@@ -306,7 +317,13 @@ class _Problem:
             w = 1.0
         r_cov = self.coverage_w * np.sqrt(self.n / K) * w * d_cov
         r_prior = self.prior_w * np.sqrt(self.n) * (x[:, :5] - x_prior[..., :5])
-        res = np.concatenate([r_obs, r_cov, r_prior], axis=1)
+        parts = [r_obs, r_cov, r_prior]
+        if self.floor is not None:
+            normal, offset, slack = self.floor
+            sink = np.maximum(-(grid @ normal + offset) - slack, 0.0)  # (B, K)
+            rms = np.sqrt(np.mean(sink * sink, axis=1, keepdims=True))
+            parts.append(self.floor_w * np.sqrt(self.n) * rms)
+        res = np.concatenate(parts, axis=1)
         return (res, (nn_f, occ_f)) if return_search else res
 
     def residuals(self, x: np.ndarray, R0: np.ndarray, x_prior: np.ndarray) -> np.ndarray:
@@ -557,12 +574,31 @@ def partial_starts(
     return out
 
 
+def floor_plane(plane: npt.ArrayLike) -> tuple[np.ndarray, float]:
+    """``(normal (3,) unit, offset)`` of a floor plane ``[nx, ny, nz, d]`` (4,): a point p lies
+    ``normal · p + offset`` [m] above it (the normal points away from the floor, into the bin).
+
+    Raises :class:`InvalidInputError` for a plane that is not 4 finite numbers with a non-zero
+    normal."""
+    try:
+        f = np.asarray(plane, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"floor plane must be 4 numbers [n, d], got {plane!r}") from exc
+    if f.shape != (4,) or not np.all(np.isfinite(f)):
+        raise InvalidInputError(f"floor plane must be 4 finite numbers [n, d], got {plane!r}")
+    norm = float(np.linalg.norm(f[:3]))
+    if norm < 1e-9:
+        raise InvalidInputError(f"floor plane normal must be non-zero, got {plane!r}")
+    return f[:3] / norm, float(f[3]) / norm
+
+
 def fit_superquadric(points: npt.ArrayLike, **kwargs) -> FitResult:
     """Fit one SQ to a cloud (N, 3) [m]; the result is in the cloud's frame.
 
     Keywords (see :func:`_fit`): partial=True, init=None, viewpoint=None, prior_weight,
     max_nfev, screen_points, fit_points, n_polish (screened starts polished on all points),
-    coverage_weight, seed.
+    coverage_weight, seed, floor (a plane ``[n, d]`` (4,) in the cloud's frame, see
+    :func:`floor_plane`), floor_weight, floor_slack [m].
 
     partial: the cloud is a single-view observation; ``viewpoint`` (3,) is the camera centre in
     the cloud's frame — None means the origin, i.e. the cloud is in the camera frame.
@@ -598,6 +634,9 @@ def _fit(
     polish_rtol: float = 0.0,
     grid: tuple[int, int] = (17, 28),
     screen_grid: tuple[int, int] = (11, 16),
+    floor: npt.ArrayLike | None = None,
+    floor_weight: float = FLOOR_WEIGHT,
+    floor_slack: float = FLOOR_SLACK_M,
 ) -> FitResult:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 10 or not np.all(np.isfinite(p)):
@@ -622,6 +661,10 @@ def _fit(
         if len(o) >= 3:
             occ = _Occluders((o - centre) / s, view, np.zeros(3), occlusion_margin / s)
     full.occ = occ
+    if floor is not None and floor_weight > 0:
+        normal, offset = floor_plane(floor)
+        full.floor = (normal, (float(normal @ centre) + offset) / s, floor_slack / s)
+        full.floor_w = floor_weight
     nfev = 0
     if inits is not None:  # several hypotheses: batched LM screening, polish the best
         return _fit_hypotheses(
@@ -652,7 +695,7 @@ def _fit(
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
         screen = _Problem(sub, view, partial, prior_weight, coverage_weight)
         screen.scale_bounds = full.scale_bounds
-        screen.occ = occ
+        screen.occ, screen.floor, screen.floor_w = occ, full.floor, full.floor_w
         scored = []
         for x0, R in xs:
             r = screen.solve(x0, R, x0, max_nfev=8)
@@ -714,6 +757,7 @@ def _fit_hypotheses(
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
         screen = _Problem(sub, full.view, full.partial, full.prior_w, full.coverage_w)
         screen.scale_bounds, screen.occ = full.scale_bounds, full.occ
+        screen.floor, screen.floor_w = full.floor, full.floor_w
         screen.grid = _Grid(*screen_grid)
         xs, cost, n_evals = screen.solve_batch(x0.copy(), R0, x0, screen_iterations)
         nfev += n_evals

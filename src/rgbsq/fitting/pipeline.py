@@ -115,6 +115,10 @@ class FitterConfig:
     second_look_deg: float = 0.0
     # the other instances' clouds mark SQ samples hidden behind them (clutter occlusion)
     use_occluders: bool = True
+    # weight of the refinement's floor term when fit_instances is given the floor plane
+    # (optim_fitter.FLOOR_WEIGHT; 0: the floor is ignored, as the cell's fitting node does by
+    # default: MODEL_CARD.md, "with the floor term")
+    floor_weight: float = 2.0
     # preprocess: keep only the largest DBSCAN cluster (drops pieces of an object split by an
     # occluder: off by default; statistical outlier removal always runs)
     keep_largest_cluster: bool = False
@@ -134,6 +138,8 @@ class FitterConfig:
             raise ConfigError(f"second_look_deg must be in [0, 360), got {self.second_look_deg!r}")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not (np.isfinite(self.floor_weight) and 0.0 <= self.floor_weight <= 100.0):
+            raise ConfigError(f"floor_weight must be in [0, 100], got {self.floor_weight!r}")
         if self.max_raw_points < 0 or 0 < self.max_raw_points < 2 * self.refine_points:
             raise ConfigError(
                 f"max_raw_points must be 0 (keep all) or >= 2 * refine_points "
@@ -290,9 +296,11 @@ class SceneFitter:
         timings: dict[str, float],
         occluders: np.ndarray | None = None,
         second: Superquadric | None = None,
+        floor: np.ndarray | None = None,
     ):
         """ICP, then the partial-aware 11-parameter refinement started from the ICP result
         (and from ``second``, the network's second look, when given: its own hypotheses join).
+        floor: the floor plane (4,) in the cloud's frame, or None.
 
         The refinement is :func:`optim_fitter.fit_superquadric` with ``init`` (what
         :func:`refine.refine_superquadric` runs) called directly to cap the points used.
@@ -358,6 +366,8 @@ class SceneFitter:
             grid=cfg.refine_grid,
             screen_grid=cfg.screen_grid,
             occluders=occluders,
+            floor=floor,
+            floor_weight=cfg.floor_weight,
             seed=cfg.seed,
         ).superquadric
         timings["icp"] = 1e3 * (t1 - t0)
@@ -413,15 +423,22 @@ class SceneFitter:
         self,
         instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]],
         context: Sequence[npt.ArrayLike] = (),
+        floor: npt.ArrayLike | None = None,
     ) -> list[InstanceFit]:
         """Fit every ``(instance_id, points (N, 3) [m], viewpoint (3,) or None)``; input order.
 
         context: clouds (M, 3) [m] of further objects seen by the same camera (input frame) that
         are not fitted; like the other instances they only mark occluded SQ samples.
+        floor: the plane the objects rest on, ``[nx, ny, nz, d]`` (4,) in the input frame (a
+        point p lies n·p + d above it, n pointing into the bin; any scale): no SQ is fitted
+        through it (the refinement's floor term, ``config.floor_weight``). None: no floor.
+        Raises :class:`InvalidInputError` for a malformed plane, before any fitting.
         """
+        from rgbsq.fitting.optim_fitter import floor_plane
         from rgbsq.fitting.preprocess import BadCloudError
 
         cfg = self.config
+        floor_in = None if floor is None else floor_plane(floor)
         results: dict[int, InstanceFit] = {}
         ready = []  # (position, id, cloud in view frame, T_frame_view, n_raw, timings)
         raw: list[tuple[np.ndarray, np.ndarray]] = []  # per ready: valid cloud, viewpoint
@@ -489,6 +506,10 @@ class SceneFitter:
             if cfg.use_occluders and len(ready) + len(extra) > 1:
                 others = np.concatenate([c for j, c in enumerate(scene_pts) if j != k] + extra)
                 occ = (others - T_fv[:3, 3]) @ T_fv[:3, :3]
+            floor_v = None  # the floor plane in the instance's view frame
+            if floor_in is not None and cfg.floor_weight > 0:
+                n_in, d_in = floor_in
+                floor_v = np.r_[T_fv[:3, :3].T @ n_in, n_in @ T_fv[:3, 3] + d_in]
             try:
                 if cfg.method == "optim_only":
                     from rgbsq.fitting.optim_fitter import fit_superquadric
@@ -500,13 +521,17 @@ class SceneFitter:
                         viewpoint=np.zeros(3),
                         max_nfev=cfg.optim_nfev,
                         occluders=occ,
+                        floor=floor_v,
+                        floor_weight=cfg.floor_weight,
                     ).superquadric
                     timings["optim"] = 1e3 * (time.perf_counter() - t0)
                 else:
                     sq = sqs[k]
                     if cfg.method != "no_post":
                         d = dense.get(pos)
-                        sq = self._post(sq, cloud if d is None else d, timings, occ, seconds[k])
+                        sq = self._post(
+                            sq, cloud if d is None else d, timings, occ, seconds[k], floor_v
+                        )
                 d = np.abs(sq.radial_distance(cloud))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
                 results[pos] = InstanceFit(

@@ -18,6 +18,14 @@ sq_fitting_node:
     # the eval fit means but made the cell's refinement 1.3x (ideal) to 1.6x (tof) slower per
     # round for no gain in picks (src/rgbsq/models/MODEL_CARD.md, "Second look")
     second_look_deg: 0.0
+    # YAML of the cell layout (as the grasp planner's); '' = the simulated cell's defaults.
+    # Its source bin floor is the plane the floor term keeps the SQs out of
+    cell_config: ''
+    # weight of the refinement's floor term (rgbsq.fitting.optim_fitter; eval fit uses 2);
+    # 0 ignores the floor. Off in the cell: the planner's support step trims SQs to the floor
+    # anyway, and with 2 the cell's picks failed more often (16 failed picks against 4 over
+    # three pairs of runs; README, "Floor term")
+    floor_weight: 0.0
     # hand back an earlier request's fit of an instance whose view is unchanged: its footprint
     # and the depths in and around it (its SQ's silhouette grown by 4 cells of 4 mrad) as they
     # were when it was fitted (src/rgbsq/fitting/reuse.py); false fits every instance each time

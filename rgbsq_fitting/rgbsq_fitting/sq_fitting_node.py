@@ -7,6 +7,9 @@ Serves      fit_superquadrics (rgbsq_msgs/srv/FitSuperquadrics)
 
 Bad clouds (empty, too few points, NaN, huge) are reported per instance; the others are still
 fitted. A request that arrives while a fit is running is answered at once with success=false.
+With ``floor_weight`` > 0 the refinement keeps the SQs out of the source bin's floor
+(``cell_config``): from one camera no object's underside is seen, and a fit may sink through
+it. Off by default in the cell (README, "Floor term").
 
 With ``reuse_unchanged_fits`` an instance whose view has not changed since an earlier request
 fitted it (same footprint, same depths in and around it: :mod:`rgbsq.fitting.reuse`) gets that
@@ -41,6 +44,7 @@ from rgbsq.fitting.reuse import ReuseConfig
 from rgbsq.geometry import transform_points
 from rgbsq.rosconv import pointcloud2_to_xyz, superquadric_to_msg, transform_msg_to_matrix
 from rgbsq.rosconv.markers import superquadric_markers
+from rgbsq.sim.config import CellConfig
 from rgbsq_msgs.msg import InstanceCloudArray, InstanceFitStatus, StageTiming, SuperquadricArray
 from rgbsq_msgs.srv import FitSuperquadrics
 
@@ -95,6 +99,27 @@ class SqFittingNode(Node):
             ),
         )
         self.declare_parameter(
+            "cell_config",
+            "",
+            _descriptor(
+                "YAML of the cell layout whose source bin floor the fits may not pass through "
+                "(as the grasp planner's); '' = the simulated cell's defaults",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "floor_weight",
+            0.0,
+            _descriptor(
+                "weight of the refinement's floor term, which keeps the SQs out of the source "
+                "bin floor (rgbsq.fitting.optim_fitter; eval fit uses 2); 0, the default: the "
+                "floor is ignored (the planner's support step trims to it)",
+                floating_point_range=[
+                    FloatingPointRange(from_value=0.0, to_value=100.0, step=0.0)
+                ],
+            ),
+        )
+        self.declare_parameter(
             "reuse_unchanged_fits",
             True,
             _descriptor(
@@ -140,6 +165,10 @@ class SqFittingNode(Node):
         )
         self.add_on_set_parameters_callback(self._validate_parameters)
 
+        cell_path = self.get_parameter("cell_config").value
+        cell = CellConfig.from_yaml(cell_path) if cell_path else CellConfig()
+        # the source bin's inner floor in the world frame, [n, d] with n = +z
+        self._floor_world = np.r_[0.0, 0.0, 1.0, -float(cell.source_bin.T_world_bin[2, 3])]
         self._fitters: dict[str, SceneFitter] = {}
         default = self._fitter(self.get_parameter("method").value)  # load the model at start
         self._busy = threading.Lock()
@@ -174,6 +203,7 @@ class SqFittingNode(Node):
                     max_extent=self.get_parameter("max_extent_m").value,
                     refine_workers=self.get_parameter("refine_workers").value,
                     second_look_deg=self.get_parameter("second_look_deg").value,
+                    floor_weight=float(self.get_parameter("floor_weight").value),
                     reuse=self._reuse_config(),
                 )
             )
@@ -201,6 +231,8 @@ class SqFittingNode(Node):
                 return SetParametersResult(successful=False, reason="refine_workers in 1..16")
             if param.name == "second_look_deg" and not 0.0 <= param.value <= 359.0:
                 return SetParametersResult(successful=False, reason="second_look_deg in 0..359")
+            if param.name == "floor_weight" and not 0.0 <= param.value <= 100.0:
+                return SetParametersResult(successful=False, reason="floor_weight in 0..100")
             if param.name == "reuse_depth_tol_m" and not 0.0 <= param.value <= 0.05:
                 return SetParametersResult(successful=False, reason="reuse_depth_tol_m in 0..0.05")
             if param.name == "reuse_max_reuses" and not 1 <= param.value <= 1000:
@@ -210,6 +242,7 @@ class SqFittingNode(Node):
             "max_extent_m",
             "refine_workers",
             "second_look_deg",
+            "floor_weight",
             "reuse_unchanged_fits",
             "reuse_depth_tol_m",
             "reuse_max_reuses",
@@ -278,7 +311,7 @@ class SqFittingNode(Node):
         fitter = self._fitter(method or self.get_parameter("method").value)
         if refit_all:
             fitter.forget()
-        fits = fitter.fit_instances(inputs)
+        fits = fitter.fit_instances(inputs, floor=self._floor_world)
 
         header = Header(stamp=msg.header.stamp, frame_id=world_frame)
         array = SuperquadricArray(header=header)

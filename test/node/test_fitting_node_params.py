@@ -48,6 +48,20 @@ def test_second_look_reaches_the_fitter_and_out_of_range_values_are_refused(fitt
     assert fitting_node._fitter("full").config.second_look_deg == 90.0  # rebuilt with it
 
 
+def test_the_floor_weight_reaches_the_fitter_and_the_floor_is_the_source_bin(fitting_node):
+    from rgbsq.sim.config import CellConfig
+
+    assert fitting_node._fitter("full").config.floor_weight == 0.0  # the declared default
+    floor_z = float(CellConfig().source_bin.T_world_bin[2, 3])
+    assert list(fitting_node._floor_world) == [0.0, 0.0, 1.0, -floor_z]
+    for bad in (-0.5, 101.0):
+        (result,) = fitting_node.set_parameters([Parameter("floor_weight", value=bad)])
+        assert not result.successful
+    (result,) = fitting_node.set_parameters([Parameter("floor_weight", value=2.0)])
+    assert result.successful
+    assert fitting_node._fitter("full").config.floor_weight == 2.0  # rebuilt with it
+
+
 def _clouds_msg(drop=()):
     """An InstanceCloudArray of three boxes seen from 0.7 m (camera-frame clouds)."""
     import numpy as np

@@ -30,6 +30,7 @@ def _run(args) -> int:
         finger_clearance=args.finger_clearance,
         cloud_fallback=args.cloud_fallback,
         unsegmented_obstacles=args.unsegmented_obstacles,
+        fit_floor_weight=args.fit_floor_weight,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -73,6 +74,11 @@ def register(sub) -> None:
         "--unsegmented-obstacles", action=argparse.BooleanOptionalAction, default=True,
         help="with --perception pipeline: the bin content in no instance is an obstacle of the"
         " planning scene (on by default)",
+    )  # fmt: skip
+    p.add_argument(
+        "--fit-floor-weight", type=float, default=0.0, metavar="W",
+        help="with --perception pipeline: the fitter's floor term (0 = off, the fitting node's"
+        " default; eval fit uses 2)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

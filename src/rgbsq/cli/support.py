@@ -20,6 +20,7 @@ def _options(args):
         min_objects=args.min_objects,
         max_objects=args.max_objects,
         depth_noise=args.depth_noise,
+        fit_floor_weight=args.fit_floor_weight,
     )
 
 
@@ -52,6 +53,12 @@ def _add_scene_arguments(p) -> None:
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)
     p.add_argument("--depth-noise", choices=DEPTH_NOISE, default="ideal")
+    p.add_argument(
+        "--fit-floor-weight",
+        type=float,
+        default=0.0,
+        help="the fitter's floor term (0 = off, the fitting node's default; eval fit uses 2)",
+    )
     p.add_argument("--quiet", action="store_true", help="no per-row lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -55,7 +55,9 @@ class PickPhysicsOptions:
     ``finger_clearance`` [m] (None = its default, 0 = no widening of the openings);
     cloud_fallback: the SQ planner's fallback grasps read off the measured cloud (on);
     unsegmented_obstacles: with ``pipeline``, the bin content in no instance is an obstacle
-    (on; :mod:`rgbsq.perception.unsegmented`)."""
+    (on; :mod:`rgbsq.perception.unsegmented`); fit_floor_weight: with ``pipeline``, the
+    fitter's floor term (:class:`rgbsq.evaluation.rounds.PipelineRounds`; 0: off, as the
+    node's default)."""
 
     scenes: int = 8
     seed: int = 0
@@ -75,6 +77,7 @@ class PickPhysicsOptions:
     finger_clearance: float | None = None
     cloud_fallback: bool = True
     unsegmented_obstacles: bool = True
+    fit_floor_weight: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))
@@ -459,6 +462,7 @@ def run_pick_physics(
                 opts.fit_method,
                 depth_alignment=depth_alignment_for(opts.depth_noise),
                 unsegmented_obstacles=opts.unsegmented_obstacles,
+                fit_floor_weight=opts.fit_floor_weight,
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)

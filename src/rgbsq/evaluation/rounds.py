@@ -137,8 +137,9 @@ class PipelineRounds:
     fit_method: a :data:`rgbsq.fitting.pipeline.METHODS` name; rest_on_support: complete each
     SQ down to what it rests on (:mod:`rgbsq.grasping.support`); join_parts: join instances that
     are parts of one object (:mod:`rgbsq.grasping.parts`); unsegmented_obstacles: the bin
-    content in no instance is an obstacle (:mod:`rgbsq.perception.unsegmented`); the rest as
-    the nodes' defaults.
+    content in no instance is an obstacle (:mod:`rgbsq.perception.unsegmented`);
+    fit_floor_weight: the fitter's floor term with the source bin floor (``floor_weight`` of
+    ``params/sq_fitting_node.yaml``, 0: off, as there); the rest as the nodes' defaults.
     """
 
     def __init__(
@@ -155,6 +156,7 @@ class PipelineRounds:
         rest_on_support: bool = True,
         join_parts: bool = True,
         unsegmented_obstacles: bool = True,
+        fit_floor_weight: float = 0.0,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -182,8 +184,15 @@ class PipelineRounds:
             depth_alignment=depth_alignment,
         )
         self.fitter = SceneFitter(
-            FitterConfig(method=fit_method, min_points=min_points, max_extent=max_extent_m)
+            FitterConfig(
+                method=fit_method,
+                min_points=min_points,
+                max_extent=max_extent_m,
+                floor_weight=fit_floor_weight,
+            )
         )
+        # the source bin's inner floor (world, z up), for the floor term, as in the node
+        self.floor_world = np.r_[0.0, 0.0, 1.0, -float(cell.source_bin.T_world_bin[2, 3])]
         self.last_frame = None
         self.last_perception = None  # the PerceptionResult of last_frame
 
@@ -216,7 +225,9 @@ class PipelineRounds:
             for c in seen.clouds
         }
         t1 = time.perf_counter()
-        fits = self.fitter.fit_instances([(i, pts, camera) for i, pts in clouds.items()])
+        fits = self.fitter.fit_instances(
+            [(i, pts, camera) for i, pts in clouds.items()], floor=self.floor_world
+        )
         fitted = [
             (f.instance_id, f.superquadric, clouds[f.instance_id])
             for f in fits

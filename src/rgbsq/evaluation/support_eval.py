@@ -37,6 +37,7 @@ class SupportEvalOptions:
     min_objects: int = 8
     max_objects: int = 15
     depth_noise: str = "ideal"
+    fit_floor_weight: float = 0.0  # the fitter's floor term (PipelineRounds; 0: off)
 
     def __post_init__(self) -> None:
         for name in ("scenes", "min_objects", "max_objects"):
@@ -195,6 +196,7 @@ def run_support_eval(
             make_planner("sq"),
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
+            fit_floor_weight=opts.fit_floor_weight,
         )
         for seed, truth, names, frame in first_frames(session, rounds, plan):
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)

@@ -23,8 +23,8 @@ sq_fitting_node:
     cell_config: ''
     # weight of the refinement's floor term (rgbsq.fitting.optim_fitter; eval fit uses 2);
     # 0 ignores the floor. Off in the cell: the planner's support step trims SQs to the floor
-    # anyway, and with 2 the cell's picks failed more often (16 failed picks against 4 over
-    # three pairs of runs; README, "Floor term")
+    # anyway, and with 2 the picks did not get better (graph runs within one run's spread,
+    # in process under tof 7 failed picks against none; README, "Floor term")
     floor_weight: 0.0
     # hand back an earlier request's fit of an instance whose view is unchanged: its footprint
     # and the depths in and around it (its SQ's silhouette grown by 4 cells of 4 mrad) as they

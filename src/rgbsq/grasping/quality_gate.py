@@ -22,7 +22,6 @@ from scipy.spatial import cKDTree
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.types import SurfaceQuality
 from rgbsq.sq import Superquadric
-from rgbsq.sq.implicit import radial_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,13 +74,12 @@ def gate(
 
 def unexplained_share(sq: Superquadric, cloud: np.ndarray, distance: float) -> float:
     """Share of the finite points of ``cloud`` (N, 3) [m, world] that lie more than ``distance``
-    [m] outside ``sq`` (world frame), by radial distance (:func:`rgbsq.sq.implicit.
-    radial_distance`, an upper bound on the Euclidean one); 0.0 without finite points."""
+    [m] outside ``sq`` (world frame), by radial distance (:meth:`Superquadric.radial_distance`,
+    an upper bound on the Euclidean one); 0.0 without finite points."""
     if distance < 0:
         raise InvalidInputError(f"distance must be >= 0 m, got {distance}")
     pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) == 0:
         return 0.0
-    local = (pts - sq.translation) @ sq.rotation
-    return float(np.mean(radial_distance(local, sq.scales, sq.shapes) > distance))
+    return float(np.mean(sq.radial_distance(pts) > distance))

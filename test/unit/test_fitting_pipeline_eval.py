@@ -66,3 +66,57 @@ def test_clutter_overlap_counts_pairs_sunk_into_each_other():
     assert out["pairs"] == 3
     assert out["over_10pct"] == round(2 / 3, 4) and out["over_30pct"] == 0.0
     assert 0.1 < out["mean_inside"] < 0.3
+
+
+def _sphere_pairs(clouds):
+    n = len(clouds)
+    m = max(len(c) for c in clouds)
+    pts = np.full((n, m, 3), np.nan)
+    for i, c in enumerate(clouds):
+        pts[i, : len(c)] = c
+    return PairArrays(
+        points=pts,
+        scales=np.full((n, 3), 0.03),
+        shapes=np.ones((n, 2)),
+        rotation=np.repeat(np.eye(3)[None], n, axis=0),
+        translation=np.tile([0.0, 0.0, 0.6], (n, 1)),
+        object_id=np.arange(n),
+        n_raw=np.full(n, m),
+        clutter=np.zeros(n, dtype=bool),
+        scene=np.arange(n),
+        view=np.zeros(n, dtype=int),
+        floor=np.full((n, 4), np.nan),
+    )
+
+
+def test_visible_shares_measure_how_much_of_the_camera_facing_surface_the_cloud_shows():
+    from rgbsq.fitting.evaluate import visible_shares
+    from rgbsq.sq import Superquadric
+
+    sphere = Superquadric(np.full(3, 0.03), np.ones(2), np.eye(3), np.array([0.0, 0.0, 0.6]))
+    s = sphere.sample_surface(3000, np.random.default_rng(1))
+    front = s[s[:, 2] < 0.6 - 0.005]  # the cap facing the camera at the origin
+    back = s[s[:, 2] > 0.6 + 0.005]  # the hidden side
+    left_half = front[front[:, 0] < 0.0]  # half the front: a neighbour hides the rest
+    shares = visible_shares(_sphere_pairs([front, left_half, back, front[:1]]))
+    assert shares[0] > 0.9
+    assert 0.35 < shares[1] < 0.65
+    assert shares[2] < 0.05  # points only where the camera cannot look
+    assert shares[3] == 0.0  # one point: nothing to measure
+
+
+def test_by_visibility_splits_the_summed_errors_between_the_groups():
+    from rgbsq.fitting.evaluate import VISIBILITY_GROUPS, by_visibility, visibility_counts
+
+    errs = np.array([[10.0, 20.0, 300.0], [1.0, 1.0, 10.0], [1.0, 2.0, 20.0], [np.nan] * 3])
+    shares = np.array([0.2, 0.95, 0.7, 0.99])
+    out = by_visibility(errs, shares)
+    assert [g[0] for g in VISIBILITY_GROUPS] == list(out)
+    assert out["under_half"]["n"] == 1 and out["under_half"]["mte_mm"] == 20.0
+    assert out["over_90pct"]["n"] == 1 and out["over_90pct"]["n_failed"] == 1
+    assert out["under_half"]["share_of_sum"]["mcd_mm2"] == round(300 / 330, 4)
+    for k in ("mre_deg", "mte_mm", "mcd_mm2"):
+        assert abs(sum(g["share_of_sum"][k] for g in out.values()) - 1.0) < 1e-3
+    counts = visibility_counts(shares)
+    assert (counts["under_half"], counts["half_to_90pct"], counts["over_90pct"]) == (1, 1, 2)
+    json.dumps(out, allow_nan=False)

@@ -12,7 +12,11 @@ fitted together (one batched network call per view, as the ROS node will).
 Metrics per method and split (:mod:`rgbsq.metrics`): mean mRE [deg] (symmetry-aware), mTE [mm],
 mCD [mm^2] (2000-point Chamfer), ``n`` fitted pairs and ``n_failed``, also for the ``isolated``
 and ``clutter`` pairs alone; ``clutter_overlap`` says per split how far the clutter pairs' true
-SQs overlap (:func:`clutter_overlap`). ``optim_only`` is costly
+SQs overlap (:func:`clutter_overlap`). ``by_visibility`` gives the same for the pairs grouped
+by how much of the object's camera-facing surface their cloud shows (:func:`visible_shares`),
+with each group's share of the split's summed errors: occluded objects, whose hidden extent
+no fit of the visible part can know, are told apart from misfits of well-seen ones; the
+split's ``visibility`` counts the pairs per group. ``optim_only`` is costly
 (seconds per instance on this CPU) and is run on the first ``max_optim`` pairs of each split
 only (spread evenly, :func:`subset_index`); its ``n`` says how many, and ``optim_subset``
 gives every method on those same pairs.
@@ -32,6 +36,15 @@ EVAL_CACHE = Path(".cache/rgbsq/fit_eval")
 #: bumped when the cached pairs gain a field: 2 added each view's floor plane (same pairs)
 EVAL_SET_VERSION = 2
 NOISE_MM = 1.0
+#: ``by_visibility`` groups: (name, lowest share, share it stays below) of the true SQ's
+#: camera-facing surface the cloud shows (:func:`visible_shares`)
+VISIBILITY_GROUPS = (
+    ("under_half", 0.0, 0.5),
+    ("half_to_90pct", 0.5, 0.9),
+    ("over_90pct", 0.9, 1.01),
+)
+VISIBLE_FACING_MIN = 0.2  # a surface sample faces the camera when cos(normal, to camera) > this
+VISIBLE_RADIUS_M = 0.004  # ... and is seen when a cloud point lies this near (or 2 spacings)
 
 
 def eval_config(n_unseen: int, n_seen: int, placement: str = "stacked") -> DatasetConfig:
@@ -150,15 +163,89 @@ def summarise(errs: np.ndarray) -> dict:
     return {**out, "n": len(ok), "n_failed": len(errs) - len(ok)}
 
 
+def visible_shares(data: PairArrays, n_samples: int = 2000, seed: int = 0) -> np.ndarray:
+    """Per pair (N,) in [0, 1]: the share of its true SQ's camera-facing surface that its cloud
+    shows. Of ``n_samples`` near-uniform samples of the true SQ (camera frame: the camera at
+    the origin), those whose normal turns towards the camera (cos > ``VISIBLE_FACING_MIN``)
+    count as seen with a cloud point within ``VISIBLE_RADIUS_M`` or two of the cloud's median
+    point spacings, whichever is larger (a large object's 1 024 points lie several mm apart).
+    What the other objects hide, or the image edge cuts off, is not seen; a pair with no facing
+    sample gets 0."""
+    from scipy.spatial import cKDTree
+
+    from rgbsq.sq import Superquadric
+
+    rng = np.random.default_rng(seed)
+    out = np.zeros(len(data))
+    for i in range(len(data)):
+        pts = data.points[i].astype(float)
+        pts = np.unique(pts[np.all(np.isfinite(pts), axis=1)], axis=0)
+        gt = Superquadric(
+            scales=data.scales[i].astype(float),
+            shapes=data.shapes[i].astype(float),
+            rotation=data.rotation[i].astype(float),
+            translation=data.translation[i].astype(float),
+        )
+        samples = gt.sample_surface(n_samples, rng)
+        to_cam = -samples / np.linalg.norm(samples, axis=1, keepdims=True)
+        facing = np.einsum("ij,ij->i", gt.normals(samples), to_cam) > VISIBLE_FACING_MIN
+        if len(pts) < 2 or not np.any(facing):
+            continue
+        tree = cKDTree(pts)
+        spacing = float(np.median(tree.query(pts, k=2)[0][:, 1]))
+        d, _ = tree.query(samples[facing], k=1)
+        out[i] = float(np.mean(d <= max(VISIBLE_RADIUS_M, 2.0 * spacing)))
+    return out
+
+
+def by_visibility(errs: np.ndarray, shares: np.ndarray) -> dict:
+    """:func:`summarise` of the pairs in each ``VISIBILITY_GROUPS`` group of ``shares`` (N,),
+    with ``share_of_sum``: the group's part of the summed mRE, mTE and mCD of all fitted pairs
+    (how much of the split's mean it carries)."""
+    ok = np.all(np.isfinite(errs), axis=1)
+    total = errs[ok].sum(axis=0)
+    out = {}
+    for name, lo, hi in VISIBILITY_GROUPS:
+        sel = (shares >= lo) & (shares < hi)
+        part = errs[sel & ok].sum(axis=0)
+        out[name] = {
+            **summarise(errs[sel]),
+            "share_of_sum": {
+                k: (round(float(p / t), 4) if t > 0 else None)
+                for k, p, t in zip(("mre_deg", "mte_mm", "mcd_mm2"), part, total, strict=True)
+            },
+        }
+    return out
+
+
+def visibility_counts(shares: np.ndarray) -> dict:
+    """Pairs per ``VISIBILITY_GROUPS`` group, and the mean share."""
+    out: dict = {
+        name: int(np.count_nonzero((shares >= lo) & (shares < hi)))
+        for name, lo, hi in VISIBILITY_GROUPS
+    }
+    out["mean_share"] = round(float(shares.mean()), 4) if len(shares) else None
+    return out
+
+
 def _job(args: tuple) -> tuple[tuple[str, str], dict]:
     """One (method, split) evaluation; runs in a worker process (one torch thread)."""
     import torch
 
     from rgbsq.errors import MissingResourceError
 
-    method, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look, floor_w = (
-        args
-    )
+    (
+        method,
+        split,
+        n_unseen,
+        n_seen,
+        checkpoint_dir,
+        max_optim,
+        placement,
+        second_look,
+        floor_w,
+        shares,
+    ) = args
     torch.set_num_threads(1)
     data = load_eval_set(n_unseen, n_seen, placement=placement)[split]
     cap = max_optim if method == "optim_only" else None
@@ -183,6 +270,7 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
             "fit_ms_per_instance": round(ms, 1),
             "isolated": summarise(errs[~clutter]),
             "clutter": summarise(errs[clutter]),
+            "by_visibility": by_visibility(errs, shares[index]),
         },
         # every method on the pairs optim_only was run on
         "subset": summarise(sub),
@@ -280,8 +368,20 @@ def run_eval(
     sets = load_eval_set(n_unseen, n_seen, progress=progress, placement=placement)
     todo = methods or list(METHODS)
     fw = FitterConfig().floor_weight if floor_weight is None else float(floor_weight)
+    shares = {k: visible_shares(v) for k, v in sets.items()}
     jobs = [
-        (m, split, n_unseen, n_seen, checkpoint_dir, max_optim, placement, second_look_deg, fw)
+        (
+            m,
+            split,
+            n_unseen,
+            n_seen,
+            checkpoint_dir,
+            max_optim,
+            placement,
+            second_look_deg,
+            fw,
+            shares[split],
+        )
         for m in todo
         for split in ("seen", "unseen")
     ]
@@ -316,6 +416,7 @@ def run_eval(
     out["second_look_deg"] = second_look_deg
     out["floor_weight"] = fw
     out["clutter_overlap"] = {k: clutter_overlap(v) for k, v in sets.items()}
+    out["visibility"] = {k: visibility_counts(v) for k, v in shares.items()}
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     if png:
         _png(out, Path(png))

@@ -120,6 +120,18 @@ class SqFittingNode(Node):
             ),
         )
         self.declare_parameter(
+            "outlier_std_ratio",
+            FitterConfig().outlier_std_ratio,
+            _descriptor(
+                "statistical outlier removal before the network: a point goes when its mean "
+                "distance to its 20 nearest neighbours exceeds the cloud's mean by this many "
+                "standard deviations (lower removes more)",
+                floating_point_range=[
+                    FloatingPointRange(from_value=0.5, to_value=100.0, step=0.0)
+                ],
+            ),
+        )
+        self.declare_parameter(
             "reuse_unchanged_fits",
             True,
             _descriptor(
@@ -204,6 +216,7 @@ class SqFittingNode(Node):
                     refine_workers=self.get_parameter("refine_workers").value,
                     second_look_deg=self.get_parameter("second_look_deg").value,
                     floor_weight=float(self.get_parameter("floor_weight").value),
+                    outlier_std_ratio=float(self.get_parameter("outlier_std_ratio").value),
                     reuse=self._reuse_config(),
                 )
             )
@@ -233,6 +246,10 @@ class SqFittingNode(Node):
                 return SetParametersResult(successful=False, reason="second_look_deg in 0..359")
             if param.name == "floor_weight" and not 0.0 <= param.value <= 100.0:
                 return SetParametersResult(successful=False, reason="floor_weight in 0..100")
+            if param.name == "outlier_std_ratio" and not 0.5 <= param.value <= 100.0:
+                return SetParametersResult(
+                    successful=False, reason="outlier_std_ratio in 0.5..100"
+                )
             if param.name == "reuse_depth_tol_m" and not 0.0 <= param.value <= 0.05:
                 return SetParametersResult(successful=False, reason="reuse_depth_tol_m in 0..0.05")
             if param.name == "reuse_max_reuses" and not 1 <= param.value <= 1000:
@@ -243,6 +260,7 @@ class SqFittingNode(Node):
             "refine_workers",
             "second_look_deg",
             "floor_weight",
+            "outlier_std_ratio",
             "reuse_unchanged_fits",
             "reuse_depth_tol_m",
             "reuse_max_reuses",

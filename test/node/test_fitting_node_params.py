@@ -62,6 +62,20 @@ def test_the_floor_weight_reaches_the_fitter_and_the_floor_is_the_source_bin(fit
     assert fitting_node._fitter("full").config.floor_weight == 2.0  # rebuilt with it
 
 
+def test_the_outlier_std_ratio_reaches_the_fitter_and_is_range_checked(fitting_node):
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    default = FitterConfig().outlier_std_ratio
+    assert fitting_node._fitter("full").config.outlier_std_ratio == default
+    for bad in (0.0, 0.4, 101.0):
+        (result,) = fitting_node.set_parameters([Parameter("outlier_std_ratio", value=bad)])
+        assert not result.successful
+    assert fitting_node._fitter("full").config.outlier_std_ratio == default  # nothing lost
+    (result,) = fitting_node.set_parameters([Parameter("outlier_std_ratio", value=7.5)])
+    assert result.successful
+    assert fitting_node._fitter("full").config.outlier_std_ratio == 7.5  # rebuilt with it
+
+
 def _clouds_msg(drop=()):
     """An InstanceCloudArray of three boxes seen from 0.7 m (camera-frame clouds)."""
     import numpy as np

@@ -112,3 +112,65 @@ def test_fps_exact_count_and_padding() -> None:
     few = p[:700]
     padded = farthest_point_sample(few, 2000)
     assert padded.shape == (2000, 3) and len(np.unique(padded, axis=0)) == 700
+
+
+def _oblique_box_cloud(n_flying: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A 8 x 6 x 6 cm box on the floor seen from 0.6 m up and 0.25 m aside, 1 mm noise (camera
+    frame): all points, mask of those on its two side faces (seen at grazing angles), the
+    flying pixels added behind its silhouette, and the up direction."""
+    from rgbsq.fitting import dataset_synth as ds
+
+    T_world_camera = ds.look_at_pose(np.array([0.25, 0.0, 0.6]), np.zeros(3))
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 0.03)
+    box = ds.SceneObject(0, np.array([0.04, 0.03, 0.03]), np.array([0.1, 0.1]), T)
+    cam = ds.render_partial_clouds([box], T_world_camera, 50)[0]
+    rng = np.random.default_rng(0)
+    cam = cam + rng.normal(size=cam.shape) * 0.001
+    world_z = cam @ T_world_camera[2, :3] + T_world_camera[2, 3]
+    sides = np.abs(world_z - 0.06) > 0.003  # not on the top face
+    uv = cam[:, :2] / cam[:, 2:]
+    rim = cam[np.argsort(np.linalg.norm(uv - uv.mean(axis=0), axis=1))[-n_flying:]]
+    # ToF-like mixed pixels: between the rim and the background, on the rim's camera rays
+    flying = rim * (1.0 + rng.uniform(0.02, 0.1, size=(n_flying, 1))) if n_flying else rim[:0]
+    return cam, sides, flying, T_world_camera[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+
+
+def _kept(ratio: float, cloud: np.ndarray, up: np.ndarray, probe: np.ndarray) -> np.ndarray:
+    """Which ``probe`` points the fitter's pre-processing keeps (every point: no thinning, and
+    the refinement's FPS asks for more points than there are)."""
+    from scipy.spatial import cKDTree
+
+    from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
+
+    cfg = FitterConfig(outlier_std_ratio=ratio, max_raw_points=0, refine_points=50_000)
+    _, dense = SceneFitter(cfg)._prepare(cloud, up)
+    return cKDTree(dense).query(probe)[0] < 1e-9
+
+
+def test_the_outlier_removal_keeps_faces_seen_at_grazing_angles() -> None:
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    cloud, sides, _, up = _oblique_box_cloud()
+    default = FitterConfig().outlier_std_ratio
+    assert np.mean(_kept(default, cloud, up, cloud[sides])) > 0.95
+    # a ratio of 2 drops about a fifth of these faces: sparser, so farther from their neighbours
+    assert np.mean(_kept(2.0, cloud, up, cloud[sides])) < 0.9
+
+
+def test_the_outlier_removal_drops_flying_pixels() -> None:
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    cloud, _, flying, up = _oblique_box_cloud(n_flying=40)
+    both = np.vstack([cloud, flying])
+    assert np.mean(_kept(FitterConfig().outlier_std_ratio, both, up, flying)) <= 0.1
+    assert np.mean(_kept(100.0, both, up, flying)) > 0.8  # no removal keeps them
+
+
+def test_an_outlier_ratio_out_of_range_is_refused() -> None:
+    from rgbsq.errors import ConfigError
+    from rgbsq.fitting.pipeline import FitterConfig
+
+    for bad in (0.0, 0.4, 101.0, float("nan")):
+        with pytest.raises(ConfigError, match="outlier_std_ratio"):
+            FitterConfig(outlier_std_ratio=bad)

@@ -247,8 +247,10 @@ def test_the_floor_is_used_in_every_instance_frame_and_a_bad_plane_is_refused(ti
     for f, h, hw in zip(free, held, held_w, strict=True):
         sunk = _sink_below(f.superquadric, floor_cam)
         assert sunk > 0.006  # what it would have been
-        # a soft term (2 mm free): it trades a few mm against the cloud's own terms
-        assert _sink_below(h.superquadric, floor_cam) < min(0.005, 0.6 * sunk)
+        # a soft term (2 mm free): it trades a few mm against the cloud's own terms (5.3 mm
+        # left of 8.9 on one of these with outlier_std_ratio 5, whose clouds keep more of the
+        # sides; 4.2 of 9.1 with 2)
+        assert _sink_below(h.superquadric, floor_cam) < min(0.006, 0.6 * sunk)
         back = hw.superquadric.transformed(np.linalg.inv(T_wc))
         assert sq_errors(back, h.superquadric).mte_mm < 0.5
     off = SceneFitter(

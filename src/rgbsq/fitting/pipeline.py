@@ -122,6 +122,11 @@ class FitterConfig:
     # preprocess: keep only the largest DBSCAN cluster (drops pieces of an object split by an
     # occluder: off by default; statistical outlier removal always runs)
     keep_largest_cluster: bool = False
+    # preprocess: statistical outlier removal drops points whose mean distance to their 20
+    # nearest neighbours exceeds the cloud's mean by this many standard deviations. 5 keeps
+    # faces seen at grazing angles, which 2 thinned by about a fifth, and still drops nine in
+    # ten flying pixels (MODEL_CARD.md, "Outlier removal")
+    outlier_std_ratio: float = 5.0
     threads: int = 2
     # instances refined at once (threads; 1: one after the other). Each instance's result does
     # not depend on it: every refinement draws from its own seeded generator
@@ -140,6 +145,10 @@ class FitterConfig:
             raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
         if not (np.isfinite(self.floor_weight) and 0.0 <= self.floor_weight <= 100.0):
             raise ConfigError(f"floor_weight must be in [0, 100], got {self.floor_weight!r}")
+        if not (np.isfinite(self.outlier_std_ratio) and 0.5 <= self.outlier_std_ratio <= 100.0):
+            raise ConfigError(
+                f"outlier_std_ratio must be in [0.5, 100], got {self.outlier_std_ratio!r}"
+            )
         if self.max_raw_points < 0 or 0 < self.max_raw_points < 2 * self.refine_points:
             raise ConfigError(
                 f"max_raw_points must be 0 (keep all) or >= 2 * refine_points "
@@ -227,7 +236,7 @@ class SceneFitter:
                 p = pre.remove_support_plane(p, up)
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
             _, keep = pc.remove_statistical_outlier(
-                nb_neighbors=min(20, len(p) - 1), std_ratio=2.0
+                nb_neighbors=min(20, len(p) - 1), std_ratio=cfg.outlier_std_ratio
             )
             p = p[np.asarray(keep, dtype=int)]
             if len(p) < cfg.min_points:
@@ -250,6 +259,7 @@ class SceneFitter:
             up=up if cfg.remove_support_plane else None,
             min_points=cfg.min_points,
             max_extent=cfg.max_extent,
+            std_ratio=cfg.outlier_std_ratio,
         )
         return res.points, None
 

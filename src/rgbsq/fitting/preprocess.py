@@ -167,11 +167,13 @@ def preprocess_cloud(
     up: npt.ArrayLike | None = None,
     min_points: int = MIN_POINTS,
     max_extent: float = MAX_EXTENT_M,
+    std_ratio: float = 2.0,
 ) -> PreprocessResult:
     """Full preprocessing of one instance cloud (N, 3) [m]; raises :class:`BadCloudError`.
 
     up: (3,) "up" direction in the cloud's frame to enable support-plane removal (e.g. the world
-    z axis expressed in the camera frame); None skips that step.
+    z axis expressed in the camera frame); None skips that step. std_ratio: of the statistical
+    outlier removal (:func:`remove_outliers`).
     """
     raw = np.asarray(points, dtype=float)
     n_input = len(raw) if raw.ndim == 2 else 0
@@ -179,7 +181,7 @@ def preprocess_cloud(
     n_valid = len(p)
     if up is not None:
         p = remove_support_plane(p, up)
-    p = remove_outliers(p)
+    p = remove_outliers(p, std_ratio=std_ratio)
     if len(p) < min_points:
         raise BadCloudError("too_few_points", f"{len(p)} points left after outlier removal")
     return PreprocessResult(farthest_point_sample(p, n_points), n_input, n_valid, len(p))

@@ -63,9 +63,11 @@ def test_the_floor_weight_reaches_the_fitter_and_the_floor_is_the_source_bin(fit
 
 
 def test_the_outlier_std_ratio_reaches_the_fitter_and_is_range_checked(fitting_node):
-    from rgbsq.fitting.pipeline import FitterConfig
+    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO, FitterConfig
 
-    default = FitterConfig().outlier_std_ratio
+    # the declared default is the camera's, not the one eval fit's clean clouds use
+    default = CAMERA_OUTLIER_STD_RATIO
+    assert default != FitterConfig().outlier_std_ratio
     assert fitting_node._fitter("full").config.outlier_std_ratio == default
     for bad in (0.0, 0.4, 101.0):
         (result,) = fitting_node.set_parameters([Parameter("outlier_std_ratio", value=bad)])
@@ -74,6 +76,18 @@ def test_the_outlier_std_ratio_reaches_the_fitter_and_is_range_checked(fitting_n
     (result,) = fitting_node.set_parameters([Parameter("outlier_std_ratio", value=7.5)])
     assert result.successful
     assert fitting_node._fitter("full").config.outlier_std_ratio == 7.5  # rebuilt with it
+
+
+def test_the_cell_parameters_keep_the_cameras_outlier_removal():
+    from pathlib import Path
+
+    import yaml
+
+    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+
+    path = Path(__file__).resolve().parents[2] / "params" / "sq_fitting_node.yaml"
+    params = yaml.safe_load(path.read_text())["sq_fitting_node"]["ros__parameters"]
+    assert params["outlier_std_ratio"] == CAMERA_OUTLIER_STD_RATIO
 
 
 def _clouds_msg(drop=()):

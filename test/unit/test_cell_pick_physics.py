@@ -86,6 +86,24 @@ def test_pipeline_rounds_plan_on_fitted_sqs_and_score_the_grasped_fit():
         assert pick.fit["mte_mm"] < 20.0, pick.fit
 
 
+def test_the_pipeline_rounds_remove_outliers_as_the_fitting_node_does():
+    from rgbsq.errors import ConfigError
+    from rgbsq.evaluation.rounds import PipelineRounds
+    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+    from rgbsq.sim.config import CellConfig
+
+    cfg = PickConfig()
+    planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))
+    cell = CellConfig()
+    assert PickPhysicsOptions().fit_outlier_std_ratio == CAMERA_OUTLIER_STD_RATIO
+    rounds = PipelineRounds(planner, cell)
+    assert rounds.fitter.config.outlier_std_ratio == CAMERA_OUTLIER_STD_RATIO
+    rounds = PipelineRounds(planner, cell, fit_outlier_std_ratio=5.0)
+    assert rounds.fitter.config.outlier_std_ratio == 5.0
+    with pytest.raises(ConfigError, match="outlier_std_ratio"):
+        PipelineRounds(planner, cell, fit_outlier_std_ratio=0.1)
+
+
 def test_only_draws_the_named_objects_and_names_unknown_ones():
     from rgbsq.errors import ConfigError
     from rgbsq.evaluation.inprocess import scene_objects

@@ -120,3 +120,18 @@ def test_by_visibility_splits_the_summed_errors_between_the_groups():
     counts = visibility_counts(shares)
     assert (counts["under_half"], counts["half_to_90pct"], counts["over_90pct"]) == (1, 1, 2)
     json.dumps(out, allow_nan=False)
+
+
+def test_eval_fit_refuses_an_outlier_ratio_out_of_range_before_any_work(monkeypatch):
+    import pytest
+
+    from rgbsq.errors import ConfigError
+    from rgbsq.fitting import evaluate
+
+    def no_work(*_args, **_kwargs):
+        raise AssertionError("the evaluation set was loaded for a refused option")
+
+    monkeypatch.setattr(evaluate, "load_eval_set", no_work)
+    for bad in (0.1, 500.0, float("nan")):
+        with pytest.raises(ConfigError, match="outlier_std_ratio"):
+            evaluate.run_eval(outlier_std_ratio=bad, png=None)

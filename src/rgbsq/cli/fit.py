@@ -74,6 +74,7 @@ def _eval_fit(args: argparse.Namespace) -> int:
         placement=args.placement,
         second_look_deg=args.second_look_deg,
         floor_weight=args.floor_weight,
+        outlier_std_ratio=args.outlier_std_ratio,
     )
     print(json.dumps(result) if args.json else json.dumps(result, indent=1))
     return 0
@@ -150,6 +151,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="weight of the refinement's floor term, every method (FitterConfig.floor_weight; "
         "0: the fits ignore the floor)",
+    )
+    ev.add_argument(
+        "--outlier-std-ratio",
+        type=float,
+        default=None,
+        help="statistical outlier removal before fitting, every method "
+        "(FitterConfig.outlier_std_ratio, default 5; the cell's node uses 2)",
     )
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_eval_fit)

@@ -7,6 +7,7 @@ import argparse
 import json
 import sys
 
+from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 from rgbsq.planners import PLANNER_KINDS
 
 
@@ -31,6 +32,7 @@ def _run(args) -> int:
         cloud_fallback=args.cloud_fallback,
         unsegmented_obstacles=args.unsegmented_obstacles,
         fit_floor_weight=args.fit_floor_weight,
+        fit_outlier_std_ratio=args.fit_outlier_std_ratio,
     )
     log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     out = run_pick_physics(opts, log=log)
@@ -79,6 +81,11 @@ def register(sub) -> None:
         "--fit-floor-weight", type=float, default=0.0, metavar="W",
         help="with --perception pipeline: the fitter's floor term (0 = off, the fitting node's"
         " default; eval fit uses 2)",
+    )  # fmt: skip
+    p.add_argument(
+        "--fit-outlier-std-ratio", type=float, default=CAMERA_OUTLIER_STD_RATIO, metavar="R",
+        help="with --perception pipeline: the fitter's statistical outlier removal (default"
+        f" {CAMERA_OUTLIER_STD_RATIO:g}, the fitting node's; eval fit uses 5)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

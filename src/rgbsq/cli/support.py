@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import sys
 
+from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+
 
 def _options(args):
     from rgbsq.evaluation.support_eval import SupportEvalOptions
@@ -21,6 +23,7 @@ def _options(args):
         max_objects=args.max_objects,
         depth_noise=args.depth_noise,
         fit_floor_weight=args.fit_floor_weight,
+        fit_outlier_std_ratio=args.fit_outlier_std_ratio,
     )
 
 
@@ -58,6 +61,14 @@ def _add_scene_arguments(p) -> None:
         type=float,
         default=0.0,
         help="the fitter's floor term (0 = off, the fitting node's default; eval fit uses 2)",
+    )
+    p.add_argument(
+        "--fit-outlier-std-ratio",
+        type=float,
+        default=CAMERA_OUTLIER_STD_RATIO,
+        metavar="R",
+        help=f"the fitter's statistical outlier removal (default {CAMERA_OUTLIER_STD_RATIO:g}, "
+        "the fitting node's; eval fit uses 5)",
     )
     p.add_argument("--quiet", action="store_true", help="no per-row lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")

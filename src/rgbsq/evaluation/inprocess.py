@@ -32,6 +32,7 @@ from rgbsq.cell.sequence import (
     plan_retreat_up,
 )
 from rgbsq.errors import ConfigError
+from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 
 if TYPE_CHECKING:
     from rgbsq.sim.objects import ObjectSpec
@@ -57,7 +58,8 @@ class PickPhysicsOptions:
     unsegmented_obstacles: with ``pipeline``, the bin content in no instance is an obstacle
     (on; :mod:`rgbsq.perception.unsegmented`); fit_floor_weight: with ``pipeline``, the
     fitter's floor term (:class:`rgbsq.evaluation.rounds.PipelineRounds`; 0: off, as the
-    node's default)."""
+    node's default); fit_outlier_std_ratio: with ``pipeline``, the fitter's statistical
+    outlier removal (the node's default)."""
 
     scenes: int = 8
     seed: int = 0
@@ -78,6 +80,7 @@ class PickPhysicsOptions:
     cloud_fallback: bool = True
     unsegmented_obstacles: bool = True
     fit_floor_weight: float = 0.0
+    fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))
@@ -463,6 +466,7 @@ def run_pick_physics(
                 depth_alignment=depth_alignment_for(opts.depth_noise),
                 unsegmented_obstacles=opts.unsegmented_obstacles,
                 fit_floor_weight=opts.fit_floor_weight,
+                fit_outlier_std_ratio=opts.fit_outlier_std_ratio,
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 from rgbsq.grasping import GraspPlanner, PlanResult, SceneObject
 from rgbsq.grasping.scene_assembly import MIN_DEPTH_COVERAGE
 
@@ -139,7 +140,9 @@ class PipelineRounds:
     are parts of one object (:mod:`rgbsq.grasping.parts`); unsegmented_obstacles: the bin
     content in no instance is an obstacle (:mod:`rgbsq.perception.unsegmented`);
     fit_floor_weight: the fitter's floor term with the source bin floor (``floor_weight`` of
-    ``params/sq_fitting_node.yaml``, 0: off, as there); the rest as the nodes' defaults.
+    ``params/sq_fitting_node.yaml``, 0: off, as there); fit_outlier_std_ratio: the fitter's
+    statistical outlier removal (``outlier_std_ratio`` there, the same default); the rest as
+    the nodes' defaults.
     """
 
     def __init__(
@@ -157,6 +160,7 @@ class PipelineRounds:
         join_parts: bool = True,
         unsegmented_obstacles: bool = True,
         fit_floor_weight: float = 0.0,
+        fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry
@@ -189,6 +193,7 @@ class PipelineRounds:
                 min_points=min_points,
                 max_extent=max_extent_m,
                 floor_weight=fit_floor_weight,
+                outlier_std_ratio=fit_outlier_std_ratio,
             )
         )
         # the source bin's inner floor (world, z up), for the floor term, as in the node

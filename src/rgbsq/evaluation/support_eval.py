@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from rgbsq.errors import ConfigError
+from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 
 DEPTH_NOISE = ("ideal", "tof", "mono")
 ERROR_KEYS = ("mre_deg", "mte_mm", "mcd_mm2")
@@ -38,6 +39,7 @@ class SupportEvalOptions:
     max_objects: int = 15
     depth_noise: str = "ideal"
     fit_floor_weight: float = 0.0  # the fitter's floor term (PipelineRounds; 0: off)
+    fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO  # its outlier removal (as the node)
 
     def __post_init__(self) -> None:
         for name in ("scenes", "min_objects", "max_objects"):
@@ -197,6 +199,7 @@ def run_support_eval(
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
             fit_floor_weight=opts.fit_floor_weight,
+            fit_outlier_std_ratio=opts.fit_outlier_std_ratio,
         )
         for seed, truth, names, frame in first_frames(session, rounds, plan):
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)

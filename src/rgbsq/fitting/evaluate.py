@@ -86,6 +86,7 @@ def evaluate_method(
     threads: int = 2,
     second_look_deg: float = 0.0,
     floor_weight: float | None = None,
+    outlier_std_ratio: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Per-pair errors (n, 3) = (mRE deg, mTE mm, mCD mm^2), NaN rows for failed fits, in the
     order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); and the
@@ -93,7 +94,8 @@ def evaluate_method(
     (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1.
     ``second_look_deg``: :attr:`FitterConfig.second_look_deg` of the network methods.
     Every view's fits are given the view's floor plane (``data.floor``, when known);
-    ``floor_weight``: :attr:`FitterConfig.floor_weight` (None: its default; 0: no floor)."""
+    ``floor_weight``: :attr:`FitterConfig.floor_weight` (None: its default; 0: no floor);
+    ``outlier_std_ratio``: :attr:`FitterConfig.outlier_std_ratio` (None: its default)."""
     from rgbsq.metrics import sq_errors
     from rgbsq.sq import Superquadric
 
@@ -105,6 +107,7 @@ def evaluate_method(
             refine_workers=threads,
             second_look_deg=second_look_deg,
             **({} if floor_weight is None else {"floor_weight": floor_weight}),
+            **({} if outlier_std_ratio is None else {"outlier_std_ratio": outlier_std_ratio}),
         )
     )
     rng = np.random.default_rng(seed)
@@ -244,6 +247,7 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
         placement,
         second_look,
         floor_w,
+        std_ratio,
         shares,
     ) = args
     torch.set_num_threads(1)
@@ -258,6 +262,7 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
             threads=1,
             second_look_deg=second_look,
             floor_weight=floor_w,
+            outlier_std_ratio=std_ratio,
         )
     except MissingResourceError as exc:
         return (method, split), {"missing": str(exc)}
@@ -352,18 +357,24 @@ def run_eval(
     placement: str = "stacked",
     second_look_deg: float = 0.0,
     floor_weight: float | None = None,
+    outlier_std_ratio: float | None = None,
 ) -> dict:
     """Evaluate ``methods`` (default all of METHODS); returns the ``--json`` dict.
 
     ``second_look_deg``: the network methods' :attr:`FitterConfig.second_look_deg` (echoed).
     ``floor_weight``: every method's :attr:`FitterConfig.floor_weight` (None: its default;
-    0: the floor is not used; echoed).
+    0: the floor is not used; echoed). ``outlier_std_ratio``: every method's
+    :attr:`FitterConfig.outlier_std_ratio` (None: its default; echoed).
 
     ``placement``: how the evaluation scenes' clutter is made
     (:func:`rgbsq.fitting.dataset_synth.random_scene`); ``"overlapping"`` gives the set the
     figures before the stacked placement were measured on."""
     from tqdm import tqdm
 
+    ratio = (
+        FitterConfig().outlier_std_ratio if outlier_std_ratio is None else float(outlier_std_ratio)
+    )
+    FitterConfig(outlier_std_ratio=ratio)  # out of range: refused before any work
     t0 = time.perf_counter()
     sets = load_eval_set(n_unseen, n_seen, progress=progress, placement=placement)
     todo = methods or list(METHODS)
@@ -380,6 +391,7 @@ def run_eval(
             placement,
             second_look_deg,
             fw,
+            ratio,
             shares[split],
         )
         for m in todo
@@ -415,6 +427,7 @@ def run_eval(
     out["placement"] = placement
     out["second_look_deg"] = second_look_deg
     out["floor_weight"] = fw
+    out["outlier_std_ratio"] = ratio
     out["clutter_overlap"] = {k: clutter_overlap(v) for k, v in sets.items()}
     out["visibility"] = {k: visibility_counts(v) for k, v in shares.items()}
     out["wall_s"] = round(time.perf_counter() - t0, 1)

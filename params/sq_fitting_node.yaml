@@ -28,11 +28,11 @@ sq_fitting_node:
     floor_weight: 0.0
     # statistical outlier removal before the network: a point goes when its mean distance to
     # its 20 nearest neighbours exceeds the cloud's mean by this many standard deviations.
-    # 2 thins faces seen at grazing angles by about a fifth; 5 keeps them (eval fit, whose
-    # clouds have clean edges, uses 5: unseen 2.5 / 2.74 / 55.9 against 2.9 / 3.25 / 61.7 deg /
-    # mm / mm^2). A camera's depth smears the silhouettes, and 5 keeps more of that: eval pick
-    # under mono depth 81/85 picks, SQs 13.6 / 10.44 / 264.6, against 82/85 and 10.0 / 5.08 /
-    # 69.9 at 2; ideal 82/85 picks both; tof 74/80 against 75/80 (src/rgbsq/models/MODEL_CARD.md,
+    # 2 for a monocular depth estimate (Depth Pro: the one-RGB-camera cell), whose silhouettes
+    # are smeared: eval pick under mono depth 82/85 picks, SQs 10.0 / 5.08 / 69.9 deg / mm /
+    # mm^2, against 81/85 and 13.6 / 10.44 / 264.6 at 5. For a depth sensor (ToF, stereo) set
+    # 5: under tof 149/159 picks in two runs against 224/249 in three at 2, better SQ means too;
+    # eval fit's clouds use 5 (eval pick sets 5 for its ideal and tof depth; MODEL_CARD.md,
     # "Outlier removal")
     outlier_std_ratio: 2.0
     # hand back an earlier request's fit of an instance whose view is unchanged: its footprint

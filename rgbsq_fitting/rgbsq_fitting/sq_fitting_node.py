@@ -38,8 +38,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO, FitterConfig, SceneFitter
 from rgbsq.fitting.pipeline import METHODS as FIT_METHODS
+from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig, SceneFitter
 from rgbsq.fitting.reuse import ReuseConfig
 from rgbsq.geometry import transform_points
 from rgbsq.rosconv import pointcloud2_to_xyz, superquadric_to_msg, transform_msg_to_matrix
@@ -121,12 +121,12 @@ class SqFittingNode(Node):
         )
         self.declare_parameter(
             "outlier_std_ratio",
-            CAMERA_OUTLIER_STD_RATIO,
+            MONOCULAR_OUTLIER_STD_RATIO,
             _descriptor(
                 "statistical outlier removal before the network: a point goes when its mean "
                 "distance to its 20 nearest neighbours exceeds the cloud's mean by this many "
-                "standard deviations (lower removes more; eval fit's clean clouds use 5, a "
-                "camera's smeared edges want 2)",
+                "standard deviations (lower removes more): 2 for a monocular depth estimate "
+                "(Depth Pro), whose silhouettes are smeared; 5 for a depth sensor (ToF)",
                 floating_point_range=[
                     FloatingPointRange(from_value=0.5, to_value=100.0, step=0.0)
                 ],

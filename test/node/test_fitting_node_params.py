@@ -63,10 +63,10 @@ def test_the_floor_weight_reaches_the_fitter_and_the_floor_is_the_source_bin(fit
 
 
 def test_the_outlier_std_ratio_reaches_the_fitter_and_is_range_checked(fitting_node):
-    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO, FitterConfig
+    from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig
 
     # the declared default is the camera's, not the one eval fit's clean clouds use
-    default = CAMERA_OUTLIER_STD_RATIO
+    default = MONOCULAR_OUTLIER_STD_RATIO
     assert default != FitterConfig().outlier_std_ratio
     assert fitting_node._fitter("full").config.outlier_std_ratio == default
     for bad in (0.0, 0.4, 101.0):
@@ -83,11 +83,11 @@ def test_the_cell_parameters_keep_the_cameras_outlier_removal():
 
     import yaml
 
-    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+    from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO
 
     path = Path(__file__).resolve().parents[2] / "params" / "sq_fitting_node.yaml"
     params = yaml.safe_load(path.read_text())["sq_fitting_node"]["ros__parameters"]
-    assert params["outlier_std_ratio"] == CAMERA_OUTLIER_STD_RATIO
+    assert params["outlier_std_ratio"] == MONOCULAR_OUTLIER_STD_RATIO
 
 
 def _clouds_msg(drop=()):

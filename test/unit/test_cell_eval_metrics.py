@@ -136,6 +136,20 @@ def test_node_parameter_overrides_are_checked_against_params_files():
         EvalOptions(node_parameters=(("cell_controller", "reset_seed", 3),))
 
 
+def test_the_graph_fits_with_the_outlier_removal_of_its_depth_model_unless_set():
+    from rgbsq.evaluation.harness import EvalOptions, _outlier_std_ratio
+    from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig
+
+    assert _outlier_std_ratio(EvalOptions(depth_noise="mono")) == MONOCULAR_OUTLIER_STD_RATIO
+    tof = EvalOptions(depth_noise="tof")
+    assert _outlier_std_ratio(tof) == FitterConfig().outlier_std_ratio
+    chosen = EvalOptions(
+        depth_noise="tof", node_parameters=(("sq_fitting_node", "outlier_std_ratio", 3.0),)
+    )
+    base = {"outlier_std_ratio": _outlier_std_ratio(chosen)}
+    assert chosen.parameters_for("sq_fitting_node", base) == {"outlier_std_ratio": 3.0}
+
+
 def test_picks_are_counted_per_true_object_with_their_failure_kinds():
     def pick(i, outcome, reason, name=None):
         extra = {"target_object": {"object_name": name, "instance_id": i}} if name else {}

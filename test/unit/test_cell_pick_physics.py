@@ -86,20 +86,25 @@ def test_pipeline_rounds_plan_on_fitted_sqs_and_score_the_grasped_fit():
         assert pick.fit["mte_mm"] < 20.0, pick.fit
 
 
-def test_the_pipeline_rounds_remove_outliers_as_the_fitting_node_does():
+def test_the_outlier_removal_follows_the_depth_model_and_the_rounds_apply_it():
     from rgbsq.errors import ConfigError
-    from rgbsq.evaluation.rounds import PipelineRounds
-    from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+    from rgbsq.evaluation.rounds import PipelineRounds, outlier_std_ratio_for
+    from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig
     from rgbsq.sim.config import CellConfig
 
+    # a monocular estimate's smeared edges: the fitting node's default; a depth sensor's: 5
+    assert outlier_std_ratio_for("mono") == MONOCULAR_OUTLIER_STD_RATIO
+    for sensor in ("ideal", "tof"):
+        assert outlier_std_ratio_for(sensor) == FitterConfig().outlier_std_ratio
+    assert MONOCULAR_OUTLIER_STD_RATIO < FitterConfig().outlier_std_ratio
+    assert PickPhysicsOptions().fit_outlier_std_ratio is None  # per depth model
     cfg = PickConfig()
     planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))
     cell = CellConfig()
-    assert PickPhysicsOptions().fit_outlier_std_ratio == CAMERA_OUTLIER_STD_RATIO
     rounds = PipelineRounds(planner, cell)
-    assert rounds.fitter.config.outlier_std_ratio == CAMERA_OUTLIER_STD_RATIO
-    rounds = PipelineRounds(planner, cell, fit_outlier_std_ratio=5.0)
-    assert rounds.fitter.config.outlier_std_ratio == 5.0
+    assert rounds.fitter.config.outlier_std_ratio == MONOCULAR_OUTLIER_STD_RATIO
+    rounds = PipelineRounds(planner, cell, fit_outlier_std_ratio=3.0)
+    assert rounds.fitter.config.outlier_std_ratio == 3.0
     with pytest.raises(ConfigError, match="outlier_std_ratio"):
         PipelineRounds(planner, cell, fit_outlier_std_ratio=0.1)
 

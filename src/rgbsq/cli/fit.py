@@ -157,7 +157,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="statistical outlier removal before fitting, every method "
-        "(FitterConfig.outlier_std_ratio, default 5; the cell's node uses 2)",
+        "(FitterConfig.outlier_std_ratio, default 5, for a depth sensor's clouds; 2: the "
+        "fitting node's default, for a monocular depth estimate)",
     )
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_eval_fit)

@@ -7,7 +7,6 @@ import argparse
 import json
 import sys
 
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 from rgbsq.planners import PLANNER_KINDS
 
 
@@ -83,9 +82,9 @@ def register(sub) -> None:
         " default; eval fit uses 2)",
     )  # fmt: skip
     p.add_argument(
-        "--fit-outlier-std-ratio", type=float, default=CAMERA_OUTLIER_STD_RATIO, metavar="R",
-        help="with --perception pipeline: the fitter's statistical outlier removal (default"
-        f" {CAMERA_OUTLIER_STD_RATIO:g}, the fitting node's; eval fit uses 5)",
+        "--fit-outlier-std-ratio", type=float, default=None, metavar="R",
+        help="with --perception pipeline: the fitter's statistical outlier removal (default: 2"
+        " for --depth-noise mono, the fitting node's default; 5, eval fit's, otherwise)",
     )  # fmt: skip
     p.add_argument("--min-objects", type=int, default=8)
     p.add_argument("--max-objects", type=int, default=15)

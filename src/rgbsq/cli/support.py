@@ -10,8 +10,6 @@ from __future__ import annotations
 import json
 import sys
 
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
-
 
 def _options(args):
     from rgbsq.evaluation.support_eval import SupportEvalOptions
@@ -65,10 +63,10 @@ def _add_scene_arguments(p) -> None:
     p.add_argument(
         "--fit-outlier-std-ratio",
         type=float,
-        default=CAMERA_OUTLIER_STD_RATIO,
+        default=None,
         metavar="R",
-        help=f"the fitter's statistical outlier removal (default {CAMERA_OUTLIER_STD_RATIO:g}, "
-        "the fitting node's; eval fit uses 5)",
+        help="the fitter's statistical outlier removal (default: 2 for --depth-noise mono, the "
+        "fitting node's default; 5, eval fit's, otherwise)",
     )
     p.add_argument("--quiet", action="store_true", help="no per-row lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")

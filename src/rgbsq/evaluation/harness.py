@@ -266,7 +266,9 @@ def run_evaluation(
                         ),
                     )
                 )
-                fit_params = {"method": opts.fitting_method} if opts.fitting_method else {}
+                fit_params: dict[str, Any] = {"outlier_std_ratio": _outlier_std_ratio(opts)}
+                if opts.fitting_method:
+                    fit_params["method"] = opts.fitting_method
                 graph.start(
                     NodeSpec(
                         "rgbsq_fitting",
@@ -390,7 +392,13 @@ def run_evaluation(
         pipeline=mode,
         pipeline_note=note,
         aborted=aborted,
-        options={**dataclasses.asdict(opts), "depth_alignment": _alignment(opts)},
+        options={
+            **dataclasses.asdict(opts),
+            "depth_alignment": _alignment(opts),
+            "outlier_std_ratio": opts.parameters_for(
+                "sq_fitting_node", {"outlier_std_ratio": _outlier_std_ratio(opts)}
+            )["outlier_std_ratio"],
+        },
         wall_s=time.monotonic() - started,
     )
     return result
@@ -401,6 +409,13 @@ def _alignment(opts: EvalOptions) -> str:
     from rgbsq.evaluation.rounds import depth_alignment_for
 
     return depth_alignment_for(opts.depth_noise)
+
+
+def _outlier_std_ratio(opts: EvalOptions) -> float:
+    """sq_fitting_node's outlier_std_ratio for the bridge's depth model (a ``--set`` wins)."""
+    from rgbsq.evaluation.rounds import outlier_std_ratio_for
+
+    return outlier_std_ratio_for(opts.depth_noise)
 
 
 def controller_crash(controller, finished: bool) -> str | None:

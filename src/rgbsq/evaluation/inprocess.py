@@ -32,7 +32,6 @@ from rgbsq.cell.sequence import (
     plan_retreat_up,
 )
 from rgbsq.errors import ConfigError
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 
 if TYPE_CHECKING:
     from rgbsq.sim.objects import ObjectSpec
@@ -59,7 +58,8 @@ class PickPhysicsOptions:
     (on; :mod:`rgbsq.perception.unsegmented`); fit_floor_weight: with ``pipeline``, the
     fitter's floor term (:class:`rgbsq.evaluation.rounds.PipelineRounds`; 0: off, as the
     node's default); fit_outlier_std_ratio: with ``pipeline``, the fitter's statistical
-    outlier removal (the node's default)."""
+    outlier removal (None: :func:`rgbsq.evaluation.rounds.outlier_std_ratio_for` the depth
+    noise)."""
 
     scenes: int = 8
     seed: int = 0
@@ -80,7 +80,7 @@ class PickPhysicsOptions:
     cloud_fallback: bool = True
     unsegmented_obstacles: bool = True
     fit_floor_weight: float = 0.0
-    fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO
+    fit_outlier_std_ratio: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "only", tuple(str(n) for n in self.only))
@@ -445,7 +445,12 @@ def run_pick_physics(
     """All scenes of ``opts``: per-scene dicts and the totals (GSR, clearance)."""
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner
-    from rgbsq.evaluation.rounds import OracleRounds, PipelineRounds, depth_alignment_for
+    from rgbsq.evaluation.rounds import (
+        OracleRounds,
+        PipelineRounds,
+        depth_alignment_for,
+        outlier_std_ratio_for,
+    )
 
     cfg = cfg or PickConfig()
     planner = make_planner(
@@ -466,7 +471,11 @@ def run_pick_physics(
                 depth_alignment=depth_alignment_for(opts.depth_noise),
                 unsegmented_obstacles=opts.unsegmented_obstacles,
                 fit_floor_weight=opts.fit_floor_weight,
-                fit_outlier_std_ratio=opts.fit_outlier_std_ratio,
+                fit_outlier_std_ratio=(
+                    outlier_std_ratio_for(opts.depth_noise)
+                    if opts.fit_outlier_std_ratio is None
+                    else opts.fit_outlier_std_ratio
+                ),
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)

@@ -43,7 +43,7 @@ def run_missed_eval(
     """
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner, source_bin_geometry
-    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for
+    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for, outlier_std_ratio_for
     from rgbsq.geometry import transform_points
     from rgbsq.grasping.planning_scene import PlanningScene
     from rgbsq.grasping.scene_assembly import planning_inputs
@@ -58,7 +58,10 @@ def run_missed_eval(
         planner = make_planner("sq")
         cfg = planner.config
         rounds = PipelineRounds(
-            planner, cell, depth_alignment=depth_alignment_for(opts.depth_noise)
+            planner,
+            cell,
+            depth_alignment=depth_alignment_for(opts.depth_noise),
+            fit_outlier_std_ratio=outlier_std_ratio_for(opts.depth_noise),
         )
         floor_z = float(cell.source_bin.T_world_bin[2, 3])
         T_world_base = np.asarray(cell.T_world_base, dtype=float)

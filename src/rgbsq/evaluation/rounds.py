@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
+from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig
 from rgbsq.grasping import GraspPlanner, PlanResult, SceneObject
 from rgbsq.grasping.scene_assembly import MIN_DEPTH_COVERAGE
 
@@ -37,6 +37,15 @@ def depth_alignment_for(depth_noise: str) -> str:
     (the bridge's depth then imitates a monocular estimate, which a cell aligns to its known
     bin), else ``none`` (a depth sensor's metric depth is used as it is)."""
     return "bin" if depth_noise == "mono" else "none"
+
+
+def outlier_std_ratio_for(depth_noise: str) -> float:
+    """The fitter's outlier removal for the bridge's depth model: ``mono`` imitates a monocular
+    estimate, whose smeared silhouettes want :data:`MONOCULAR_OUTLIER_STD_RATIO` (the fitting
+    node's default); ``ideal`` and ``tof`` are a depth sensor's, :class:`FitterConfig`'s."""
+    return (
+        MONOCULAR_OUTLIER_STD_RATIO if depth_noise == "mono" else FitterConfig().outlier_std_ratio
+    )
 
 
 @dataclass(frozen=True)
@@ -141,8 +150,8 @@ class PipelineRounds:
     content in no instance is an obstacle (:mod:`rgbsq.perception.unsegmented`);
     fit_floor_weight: the fitter's floor term with the source bin floor (``floor_weight`` of
     ``params/sq_fitting_node.yaml``, 0: off, as there); fit_outlier_std_ratio: the fitter's
-    statistical outlier removal (``outlier_std_ratio`` there, the same default); the rest as
-    the nodes' defaults.
+    statistical outlier removal (``outlier_std_ratio`` there, the same default; the evaluations
+    pass :func:`outlier_std_ratio_for` their depth model); the rest as the nodes' defaults.
     """
 
     def __init__(
@@ -160,7 +169,7 @@ class PipelineRounds:
         join_parts: bool = True,
         unsegmented_obstacles: bool = True,
         fit_floor_weight: float = 0.0,
-        fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO,
+        fit_outlier_std_ratio: float = MONOCULAR_OUTLIER_STD_RATIO,
     ) -> None:
         from rgbsq.fitting.pipeline import FitterConfig, SceneFitter
         from rgbsq.perception.bin_geometry import BinGeometry

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from rgbsq.errors import ConfigError
-from rgbsq.fitting.pipeline import CAMERA_OUTLIER_STD_RATIO
 
 DEPTH_NOISE = ("ideal", "tof", "mono")
 ERROR_KEYS = ("mre_deg", "mte_mm", "mcd_mm2")
@@ -39,7 +38,7 @@ class SupportEvalOptions:
     max_objects: int = 15
     depth_noise: str = "ideal"
     fit_floor_weight: float = 0.0  # the fitter's floor term (PipelineRounds; 0: off)
-    fit_outlier_std_ratio: float = CAMERA_OUTLIER_STD_RATIO  # its outlier removal (as the node)
+    fit_outlier_std_ratio: float | None = None  # its outlier removal (None: per depth noise)
 
     def __post_init__(self) -> None:
         for name in ("scenes", "min_objects", "max_objects"):
@@ -184,7 +183,7 @@ def run_support_eval(
     "first_frame": {"sqs": [scored row + seed, …], "summary"}}``."""
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.cell.oracle import make_planner
-    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for
+    from rgbsq.evaluation.rounds import PipelineRounds, depth_alignment_for, outlier_std_ratio_for
     from rgbsq.grasping.parts import absorb_parts
     from rgbsq.grasping.support import rest_on_support
 
@@ -199,7 +198,11 @@ def run_support_eval(
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
             fit_floor_weight=opts.fit_floor_weight,
-            fit_outlier_std_ratio=opts.fit_outlier_std_ratio,
+            fit_outlier_std_ratio=(
+                outlier_std_ratio_for(opts.depth_noise)
+                if opts.fit_outlier_std_ratio is None
+                else opts.fit_outlier_std_ratio
+            ),
         )
         for seed, truth, names, frame in first_frames(session, rounds, plan):
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)

@@ -60,13 +60,13 @@ from rgbsq.fitting.reuse import FitMemory, ReuseConfig
 from rgbsq.sq import Superquadric, orthonormalize
 
 METHODS = ("full", "no_pre", "no_post", "no_global", "no_local", "optim_only")
-#: outlier removal for clouds cut from a camera's depth image (the cell's fitting node and the
-#: in-process rounds). A monocular estimate blurs each silhouette into a skirt of points
-#: between the object and what lies behind it; FitterConfig's 5 keeps more of such sparse
-#: points, and under mono depth eval pick's SQs read mTE 10.4 mm / mCD 265 mm² at 5 against
-#: 5.1 / 70 at 2, the same session (under ToF the means favoured 5, the medians 2;
-#: MODEL_CARD.md, "Outlier removal")
-CAMERA_OUTLIER_STD_RATIO = 2.0
+#: outlier removal for clouds cut from a monocular depth estimate (Depth Pro: the one-RGB-camera
+#: cell; the fitting node's default). The estimate blurs each silhouette into a skirt of points
+#: between the object and what lies behind it; FitterConfig's 5, right for a depth sensor's
+#: clouds, keeps more of such sparse points. Under mono depth eval pick's SQs read mTE 10.4 mm /
+#: mCD 265 mm² at 5 against 5.1 / 70 at 2, the same session; under ToF 5 read better (picks and
+#: means; MODEL_CARD.md, "Outlier removal")
+MONOCULAR_OUTLIER_STD_RATIO = 2.0
 CHECKPOINTS = {
     "full": "sqnet_full.pt",
     "no_pre": "sqnet_full.pt",
@@ -132,9 +132,9 @@ class FitterConfig:
     # preprocess: statistical outlier removal drops points whose mean distance to their 20
     # nearest neighbours exceeds the cloud's mean by this many standard deviations. 5 keeps
     # faces seen at grazing angles, which 2 thinned by about a fifth, and still drops nine in
-    # ten flying pixels: right for clouds whose edges are clean (eval fit's). A camera's depth
-    # smears or scatters the edges: the cell's node uses CAMERA_OUTLIER_STD_RATIO
-    # (MODEL_CARD.md, "Outlier removal")
+    # ten flying pixels: right for clouds from a depth sensor (eval fit's, ToF). A monocular
+    # estimate smears the edges: see MONOCULAR_OUTLIER_STD_RATIO (MODEL_CARD.md, "Outlier
+    # removal")
     outlier_std_ratio: float = 5.0
     threads: int = 2
     # instances refined at once (threads; 1: one after the other). Each instance's result does

@@ -25,6 +25,7 @@ gives every method on those same pairs.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -231,38 +232,45 @@ def visibility_counts(shares: np.ndarray) -> dict:
     return out
 
 
-def _job(args: tuple) -> tuple[tuple[str, str], dict]:
+@dataclass(frozen=True)
+class _FitJob:
+    """One (method, split) evaluation of :func:`run_eval`, as sent to a worker process.
+
+    shares: :func:`visible_shares` of the split's pairs (N,)."""
+
+    method: str
+    split: str
+    n_unseen: int
+    n_seen: int
+    checkpoint_dir: str | None
+    max_optim: int
+    placement: str
+    second_look_deg: float
+    floor_weight: float
+    outlier_std_ratio: float
+    shares: np.ndarray
+
+
+def _job(job: _FitJob) -> tuple[tuple[str, str], dict]:
     """One (method, split) evaluation; runs in a worker process (one torch thread)."""
     import torch
 
     from rgbsq.errors import MissingResourceError
 
-    (
-        method,
-        split,
-        n_unseen,
-        n_seen,
-        checkpoint_dir,
-        max_optim,
-        placement,
-        second_look,
-        floor_w,
-        std_ratio,
-        shares,
-    ) = args
     torch.set_num_threads(1)
-    data = load_eval_set(n_unseen, n_seen, placement=placement)[split]
+    method, split, max_optim = job.method, job.split, job.max_optim
+    data = load_eval_set(job.n_unseen, job.n_seen, placement=job.placement)[split]
     cap = max_optim if method == "optim_only" else None
     try:
         errs, ms = evaluate_method(
             method,
             data,
-            checkpoint_dir,
+            job.checkpoint_dir,
             max_pairs=cap,
             threads=1,
-            second_look_deg=second_look,
-            floor_weight=floor_w,
-            outlier_std_ratio=std_ratio,
+            second_look_deg=job.second_look_deg,
+            floor_weight=job.floor_weight,
+            outlier_std_ratio=job.outlier_std_ratio,
         )
     except MissingResourceError as exc:
         return (method, split), {"missing": str(exc)}
@@ -275,7 +283,7 @@ def _job(args: tuple) -> tuple[tuple[str, str], dict]:
             "fit_ms_per_instance": round(ms, 1),
             "isolated": summarise(errs[~clutter]),
             "clutter": summarise(errs[clutter]),
-            "by_visibility": by_visibility(errs, shares[index]),
+            "by_visibility": by_visibility(errs, job.shares[index]),
         },
         # every method on the pairs optim_only was run on
         "subset": summarise(sub),
@@ -381,7 +389,7 @@ def run_eval(
     fw = FitterConfig().floor_weight if floor_weight is None else float(floor_weight)
     shares = {k: visible_shares(v) for k, v in sets.items()}
     jobs = [
-        (
+        _FitJob(
             m,
             split,
             n_unseen,
@@ -397,7 +405,7 @@ def run_eval(
         for m in todo
         for split in ("seen", "unseen")
     ]
-    jobs.sort(key=lambda j: j[0] != "optim_only")  # the slowest first
+    jobs.sort(key=lambda j: j.method != "optim_only")  # the slowest first
     results: dict = {}
     bar = tqdm(total=len(jobs), desc="eval fit", disable=not progress)
     if workers > 1:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -223,8 +224,8 @@ def test_one_view_without_objects_does_not_end_the_run_while_objects_are_left(
 @pytest.mark.slow
 def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_path):
     """plan_while_placing: after a successful pick the next round uses the answer to a request
-    sent while the object was still carried (the stand-in saw it in neither bin), part-way
-    through the transfer move (once the arm had left the camera's view), and waited
+    sent while the object was still carried, part-way through the transfer move (once the arm
+    had left the camera's view; the stand-in saw the object out of the source bin), and waited
     for it no longer than a fresh plan; with the option off, the request comes after the
     object has landed. Two picks from the same seeded scene each way."""
     _bridge(node_graph, n_objects=3)
@@ -249,17 +250,16 @@ def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_p
         assert second["plan_sent_ahead"] is ahead, second
         if ahead:  # sent as soon as the carrying arm had left the source bin's view: during
             # the transfer move, at its last sample when the worker's view check of the path
-            # finished only then (seen once on a loaded CI machine); that the object was still
-            # carried is checked on the stand-in's message below
+            # finished only then (seen once on a loaded CI machine)
             assert 0.0 < second["plan_sent_at_transfer"] <= 1.0, second
         assert "in neither bin 0" in first["plan_message"], first["plan_message"]
         held_at_request[ahead] = (second["plan_message"], second.get("plan_sent_at_transfer"))
         node_graph.stop(["cell_controller"])
-    message, sent_at = held_at_request[True]
-    if sent_at < 1.0:  # sent before the transfer's last sample: the object was still carried
-        # when the stand-in read the scene (a request sent at the last sample races the
-        # release; the check failed once in a fresh-clone CI run beside two eval fit jobs)
-        assert "target bin 0, in neither bin 1" in message, held_at_request
+    # the request sent ahead found the first object out of the source bin: carried, or already
+    # placed, since the stand-in reads the scene from the bridge's pose reply, which can come
+    # after the release (seen in a fresh-clone CI run: sent at 0.6 of the move, found placed)
+    held = re.search(r"target bin (\d+), in neither bin (\d+)", held_at_request[True][0])
+    assert held is not None and int(held[1]) + int(held[2]) == 1, held_at_request
     assert "target bin 1, in neither bin 0" in held_at_request[False][0], held_at_request
 
 

@@ -253,14 +253,14 @@ def test_the_next_plan_is_asked_for_while_the_object_is_placed(node_graph, tmp_p
             # finished only then (seen once on a loaded CI machine)
             assert 0.0 < second["plan_sent_at_transfer"] <= 1.0, second
         assert "in neither bin 0" in first["plan_message"], first["plan_message"]
-        held_at_request[ahead] = (second["plan_message"], second.get("plan_sent_at_transfer"))
+        held_at_request[ahead] = second["plan_message"]
         node_graph.stop(["cell_controller"])
     # the request sent ahead found the first object out of the source bin: carried, or already
     # placed, since the stand-in reads the scene from the bridge's pose reply, which can come
     # after the release (seen in a fresh-clone CI run: sent at 0.6 of the move, found placed)
-    held = re.search(r"target bin (\d+), in neither bin (\d+)", held_at_request[True][0])
+    held = re.search(r"target bin (\d+), in neither bin (\d+)", held_at_request[True])
     assert held is not None and int(held[1]) + int(held[2]) == 1, held_at_request
-    assert "target bin 1, in neither bin 0" in held_at_request[False][0], held_at_request
+    assert "target bin 1, in neither bin 0" in held_at_request[False], held_at_request
 
 
 def test_a_home_pose_in_the_cameras_view_is_refused_at_start(node_graph, tmp_path):

@@ -137,17 +137,17 @@ def test_node_parameter_overrides_are_checked_against_params_files():
 
 
 def test_the_graph_fits_with_the_outlier_removal_of_its_depth_model_unless_set():
-    from rgbsq.evaluation.harness import EvalOptions, _outlier_std_ratio
+    from rgbsq.evaluation.harness import fitting_node_parameters
     from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO, FitterConfig
 
-    assert _outlier_std_ratio(EvalOptions(depth_noise="mono")) == MONOCULAR_OUTLIER_STD_RATIO
-    tof = EvalOptions(depth_noise="tof")
-    assert _outlier_std_ratio(tof) == FitterConfig().outlier_std_ratio
+    mono = fitting_node_parameters(EvalOptions(depth_noise="mono"))
+    assert mono == {"outlier_std_ratio": MONOCULAR_OUTLIER_STD_RATIO}
+    tof = fitting_node_parameters(EvalOptions(depth_noise="tof", fitting_method="no_post"))
+    assert tof == {"outlier_std_ratio": FitterConfig().outlier_std_ratio, "method": "no_post"}
     chosen = EvalOptions(
         depth_noise="tof", node_parameters=(("sq_fitting_node", "outlier_std_ratio", 3.0),)
     )
-    base = {"outlier_std_ratio": _outlier_std_ratio(chosen)}
-    assert chosen.parameters_for("sq_fitting_node", base) == {"outlier_std_ratio": 3.0}
+    assert fitting_node_parameters(chosen) == {"outlier_std_ratio": 3.0}
 
 
 def test_picks_are_counted_per_true_object_with_their_failure_kinds():

@@ -97,6 +97,7 @@ def test_the_outlier_removal_follows_the_depth_model_and_the_rounds_apply_it():
     for sensor in ("ideal", "tof"):
         assert outlier_std_ratio_for(sensor) == FitterConfig().outlier_std_ratio
     assert MONOCULAR_OUTLIER_STD_RATIO < FitterConfig().outlier_std_ratio
+    assert outlier_std_ratio_for("mono", 3.0) == outlier_std_ratio_for("tof", 3.0) == 3.0
     assert PickPhysicsOptions().fit_outlier_std_ratio is None  # per depth model
     cfg = PickConfig()
     planner = make_planner("sq", cfg.standoff, min(cfg.lift, 0.10))

@@ -266,15 +266,12 @@ def run_evaluation(
                         ),
                     )
                 )
-                fit_params: dict[str, Any] = {"outlier_std_ratio": _outlier_std_ratio(opts)}
-                if opts.fitting_method:
-                    fit_params["method"] = opts.fitting_method
                 graph.start(
                     NodeSpec(
                         "rgbsq_fitting",
                         "sq_fitting_node",
                         _params(root, "sq_fitting_node"),
-                        opts.parameters_for("sq_fitting_node", fit_params),
+                        fitting_node_parameters(opts),
                     )
                 )
                 graph.start(
@@ -395,9 +392,7 @@ def run_evaluation(
         options={
             **dataclasses.asdict(opts),
             "depth_alignment": _alignment(opts),
-            "outlier_std_ratio": opts.parameters_for(
-                "sq_fitting_node", {"outlier_std_ratio": _outlier_std_ratio(opts)}
-            )["outlier_std_ratio"],
+            "outlier_std_ratio": fitting_node_parameters(opts)["outlier_std_ratio"],
         },
         wall_s=time.monotonic() - started,
     )
@@ -411,11 +406,15 @@ def _alignment(opts: EvalOptions) -> str:
     return depth_alignment_for(opts.depth_noise)
 
 
-def _outlier_std_ratio(opts: EvalOptions) -> float:
-    """sq_fitting_node's outlier_std_ratio for the bridge's depth model (a ``--set`` wins)."""
+def fitting_node_parameters(opts: EvalOptions) -> dict[str, Any]:
+    """sq_fitting_node's parameters beyond its params file: the outlier removal for the
+    bridge's depth model, the fitting method when one is named, then the run's ``--set``s."""
     from rgbsq.evaluation.rounds import outlier_std_ratio_for
 
-    return outlier_std_ratio_for(opts.depth_noise)
+    base: dict[str, Any] = {"outlier_std_ratio": outlier_std_ratio_for(opts.depth_noise)}
+    if opts.fitting_method:
+        base["method"] = opts.fitting_method
+    return opts.parameters_for("sq_fitting_node", base)
 
 
 def controller_crash(controller, finished: bool) -> str | None:

@@ -471,10 +471,8 @@ def run_pick_physics(
                 depth_alignment=depth_alignment_for(opts.depth_noise),
                 unsegmented_obstacles=opts.unsegmented_obstacles,
                 fit_floor_weight=opts.fit_floor_weight,
-                fit_outlier_std_ratio=(
-                    outlier_std_ratio_for(opts.depth_noise)
-                    if opts.fit_outlier_std_ratio is None
-                    else opts.fit_outlier_std_ratio
+                fit_outlier_std_ratio=outlier_std_ratio_for(
+                    opts.depth_noise, opts.fit_outlier_std_ratio
                 ),
             )
         else:

@@ -39,13 +39,16 @@ def depth_alignment_for(depth_noise: str) -> str:
     return "bin" if depth_noise == "mono" else "none"
 
 
-def outlier_std_ratio_for(depth_noise: str) -> float:
-    """The fitter's outlier removal for the bridge's depth model: ``mono`` imitates a monocular
-    estimate, whose smeared silhouettes want :data:`MONOCULAR_OUTLIER_STD_RATIO` (the fitting
-    node's default); ``ideal`` and ``tof`` are a depth sensor's, :class:`FitterConfig`'s."""
-    return (
-        MONOCULAR_OUTLIER_STD_RATIO if depth_noise == "mono" else FitterConfig().outlier_std_ratio
-    )
+def outlier_std_ratio_for(depth_noise: str, chosen: float | None = None) -> float:
+    """The fitter's outlier removal for the bridge's depth model, unless ``chosen``: ``mono``
+    imitates a monocular estimate, whose smeared silhouettes want
+    :data:`MONOCULAR_OUTLIER_STD_RATIO` (the fitting node's default); ``ideal`` and ``tof`` are
+    a depth sensor's, :class:`FitterConfig`'s."""
+    if chosen is not None:
+        return float(chosen)
+    if depth_noise == "mono":
+        return MONOCULAR_OUTLIER_STD_RATIO
+    return FitterConfig().outlier_std_ratio
 
 
 @dataclass(frozen=True)

@@ -198,10 +198,8 @@ def run_support_eval(
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
             fit_floor_weight=opts.fit_floor_weight,
-            fit_outlier_std_ratio=(
-                outlier_std_ratio_for(opts.depth_noise)
-                if opts.fit_outlier_std_ratio is None
-                else opts.fit_outlier_std_ratio
+            fit_outlier_std_ratio=outlier_std_ratio_for(
+                opts.depth_noise, opts.fit_outlier_std_ratio
             ),
         )
         for seed, truth, names, frame in first_frames(session, rounds, plan):

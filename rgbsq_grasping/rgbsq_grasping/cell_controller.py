@@ -1135,10 +1135,14 @@ class CellController(Node):
             self._streak_pushes,
         )
         q, _ = self._current()
+        # why no push ran, in the round's record (a user reading a "no grasp" round asks it)
+        unreachable = extra.setdefault("pushes_unreachable", [])
+        extra["push_candidates"] = len(candidates)
         for push in candidates:
             try:
                 plan = plan_push_motion(push, q, self.cell, self.pick_config)
-            except UnreachableGraspError:
+            except UnreachableGraspError as error:
+                unreachable.append({**push_summary(push), "why": str(error)})
                 continue
             timings["planning"] = timings.get("planning", 0.0) + time.perf_counter() - t0
             extra["push"] = push_summary(push)

@@ -187,6 +187,11 @@ def test_controller_pushes_when_no_grasp_is_left(node_graph, tmp_path):
     for before, after in itertools.pairwise(records[:3]):
         push = before["extra"]["push"]
         assert before["timings"]["motion"] > 0 and push["distance"] > 0
+        # the record says how many pushes were planned and why any before the one run was not
+        assert before["extra"]["push_candidates"] >= 1 + len(
+            before["extra"]["pushes_unreachable"]
+        ), before["extra"]
+        assert all(u["why"] for u in before["extra"]["pushes_unreachable"]), before["extra"]
         target = push["instance"]
         p0 = next(d for d in before["extra"]["ground_truth"] if d["instance_id"] == target)
         p1 = next(d for d in after["extra"]["ground_truth"] if d["instance_id"] == target)

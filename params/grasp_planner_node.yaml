@@ -63,6 +63,11 @@ grasp_planner_node:
     # ones of their top-down tie group: a pad closing at an angle onto a flat face holds it by
     # one edge (U-channels closed 11-15 degrees off their faces slipped in the lift); 0 = off
     square_tol_deg: 5.0
+    # grasps on a cloud's box (the box fallback; the obb baseline plans only on these) taller
+    # than 4 cm keep their grasp line at or below this fraction of the box's half height above
+    # its centre: the box gives a ball, a lying bottle or a cup vertical sides they do not have
+    # near the top, and pads at 0.7 held only their top ~12 mm (README, "Box grasps near the top")
+    box_max_line_height: 0.4
     max_alternatives: 10
     # timeouts of the chained service calls [s]
     perception_timeout_s: 30.0

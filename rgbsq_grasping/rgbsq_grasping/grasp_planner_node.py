@@ -270,6 +270,18 @@ class GraspPlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "box_max_line_height",
+            0.4,
+            d(
+                description=(
+                    "on a cloud's box taller than 4 cm (box fallback, obb baseline), grasp lines"
+                    " stay at or below this fraction of its half height above its centre: the"
+                    " box's vertical sides are a guess, wrong near a round object's top"
+                ),
+                floating_point_range=_range(0.0, 0.99),
+            ),
+        )
+        self.declare_parameter(
             "square_tol_deg",
             5.0,
             d(
@@ -339,6 +351,7 @@ class GraspPlannerNode(Node):
             unexplained_share=p("unexplained_share").value,
             unexplained_distance=p("unexplained_distance_m").value,
             square_tol_deg=p("square_tol_deg").value,
+            box_max_line_height=p("box_max_line_height").value,
             gripper=GripperGeometry(padding=p("gripper_padding_m").value),
         )
         kind = p("planner").value

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,7 @@ from rgbsq.grasping.baselines import (
     cloud_box,
     planner_class,
 )
+from rgbsq.grasping.cloud_box import boxed_objects
 from rgbsq.grasping.demo_scene import demo_bin, demo_scene, observed_cloud
 from rgbsq.grasping.planner import _top_settled, build_scene
 from rgbsq.grasping.quality_gate import unexplained_share
@@ -318,6 +321,71 @@ def test_box_fallback_grasps_an_object_its_fit_gives_no_grasp_after_every_sq_gra
     assert GraspPlannerConfig().box_fallback
     assert all(g.source == "sq" for g in both.ranked if g.instance_id == 2)
     assert OBBPlanner(cfg).plan([fitted], BASE, bin_geometry).ranked[0].source == "obb"
+
+
+def _ball_on_the_floor(radius: float, seed: int = 0) -> SceneObject:
+    floor_z = float(demo_bin().T_world_bin[2, 3])
+    ball = Superquadric(
+        np.full(3, radius), np.ones(2), np.eye(3), np.array([0.5, 0.0, floor_z + radius])
+    )
+    return SceneObject(1, ball, observed_cloud(ball, np.random.default_rng(seed), n=3000))
+
+
+def _line_heights_on_box(candidates, box: Superquadric) -> np.ndarray:
+    """Height of each candidate's grasp line above the box centre / the box's half height."""
+    return (candidates.contacts[:, :, 2].mean(axis=1) - box.translation[2]) / box.scales[2]
+
+
+def test_grasps_on_a_tall_box_keep_their_lines_off_its_top():
+    """The box of a 60 mm ball's cloud says its sides are vertical, which near the top they
+    are not: no grasp line lies above box_max_line_height (0.4) of the box's half height,
+    those sampled there are counted as "box_top", and lines at 0.4 are kept. A 30 mm tall box
+    (a puck's: at most shallow_max_height) keeps its lines at 0.7; so does the ball's box
+    when the cap is lifted."""
+    ball = _ball_on_the_floor(0.03)
+    (boxed,) = boxed_objects([ball], demo_bin())
+    assert 2.0 * boxed.sq.scales[2] == pytest.approx(0.06, abs=0.003)
+    cfg = GraspPlannerConfig()
+    for cands in (
+        GraspPlanner(cfg).generate_on_boxes([boxed], demo_bin()),
+        OBBPlanner(cfg).generate([boxed], demo_bin()),
+    ):
+        heights = _line_heights_on_box(cands, boxed.sq)
+        assert len(heights) and heights.max() == pytest.approx(0.4, abs=0.01)
+        assert cands.rejected["box_top"] > 0
+    uncapped = OBBPlanner(GraspPlannerConfig(box_max_line_height=0.7)).generate(
+        [boxed], demo_bin()
+    )
+    assert _line_heights_on_box(uncapped, boxed.sq).max() == pytest.approx(0.7, abs=0.01)
+    floor_z = float(demo_bin().T_world_bin[2, 3])
+    puck = Superquadric(
+        np.array([0.03, 0.03, 0.015]), np.array([0.1, 1.0]), np.eye(3), (0.5, 0, floor_z + 0.015)
+    )
+    puck_obj = SceneObject(1, puck, observed_cloud(puck, np.random.default_rng(0)))
+    (low,) = boxed_objects([puck_obj], demo_bin())
+    low_cands = OBBPlanner(cfg).generate([low], demo_bin())
+    assert _line_heights_on_box(low_cands, low.sq).max() == pytest.approx(0.7, abs=0.01)
+    assert low_cands.rejected.get("box_top", 0) == 0
+
+
+def test_the_box_fallback_keeps_its_grasps_off_the_top_of_a_tall_box():
+    """A ball fitted far too wide (no SQ grasp): the fallback's grasps on its cloud's box put
+    the TCP at most 0.4 of the box's half height plus the pads' reach above its centre; with
+    the cap lifted some go higher."""
+    ball = _ball_on_the_floor(0.03)
+    fitted = SceneObject(1, dataclasses.replace(ball.sq, scales=np.full(3, 0.06)), ball.cloud)
+    (boxed,) = boxed_objects([ball], demo_bin())
+    cfg = GraspPlannerConfig()
+    reach = cfg.gripper.tip_ahead - cfg.line_on_pad  # the TCP above the grasp line, at most
+    highest = {}
+    for cap in (0.4, 0.7):
+        res = GraspPlanner(
+            GraspPlannerConfig(exhaustive=True, max_ranked=500, box_max_line_height=cap)
+        ).plan([fitted], BASE, demo_bin())
+        assert res.ranked and {c.source for c in res.ranked} == {"box"}
+        highest[cap] = max(c.T_world_tcp[2, 3] for c in res.ranked) - boxed.sq.translation[2]
+    assert highest[0.4] <= 0.4 * boxed.sq.scales[2] + reach + 1e-6
+    assert highest[0.7] > 0.4 * boxed.sq.scales[2] + reach + 0.005
 
 
 def test_an_sq_that_leaves_much_of_its_cloud_outside_gives_way_to_the_box_of_the_cloud():

@@ -65,6 +65,12 @@ class OBBPlanner(GraspPlanner):
         """No fit quality exists for a box: every candidate passes with quality NaN."""
         return _no_quality_gate(cands)
 
+    def generate(
+        self, objects: Sequence[SceneObject], bin_geometry: BinGeometry | None
+    ) -> CandidateSet:
+        """The objects' SQs are their cloud boxes here (:meth:`plan`)."""
+        return self.generate_on_boxes(objects, bin_geometry)
+
     def plan(
         self,
         scene: Sequence[SceneObject | tuple],

@@ -13,6 +13,8 @@ from collections.abc import Collection, Sequence
 import numpy as np
 
 from rgbsq.grasping.cloud_grasps import min_area_rectangle
+from rgbsq.grasping.config import GraspPlannerConfig
+from rgbsq.grasping.sampling import CandidateSet
 from rgbsq.grasping.types import BinGeometry, SceneObject
 from rgbsq.sq import Superquadric
 from rgbsq.sq.superquadric import SCALE_MIN, SHAPE_MIN
@@ -51,6 +53,20 @@ def cloud_box(
     scales = np.maximum(0.5 * np.array([ext[0], ext[1], top - bottom]), SCALE_MIN)
     t = np.array([centre[0], centre[1], 0.5 * (top + bottom)])
     return Superquadric(scales, np.full(2, SHAPE_MIN), R, t)
+
+
+def below_box_top(cands: CandidateSet, box: Superquadric, cfg: GraspPlannerConfig) -> CandidateSet:
+    """``cands`` sampled on ``box`` (a :func:`cloud_box`) without those whose grasp line (the
+    contacts' mean height) lies above ``cfg.box_max_line_height`` of the box's half height
+    over its centre, when the box is taller than ``cfg.shallow_max_height``; they are counted
+    under ``"box_top"``. The box's vertical sides are a guess, true only of a boxy object."""
+    if 2.0 * float(box.scales[2]) <= cfg.shallow_max_height or not len(cands):
+        return cands
+    top = float(box.translation[2]) + cfg.box_max_line_height * float(box.scales[2])
+    keep = cands.contacts[:, :, 2].mean(axis=1) <= top + 1e-9
+    out = cands.take(np.flatnonzero(keep))
+    rejected = {**out.rejected, "box_top": out.rejected.get("box_top", 0) + int((~keep).sum())}
+    return dataclasses.replace(out, rejected=rejected)
 
 
 def boxed_objects(

@@ -120,6 +120,12 @@ class GraspPlannerConfig:
         get straight-down grasps; such lines must be antipodal (max_contact_angle_deg).
       line_heights: heights of those lines above the SQ centre, as fractions of its half
         height along world up (grasps near the top of low objects).
+      box_max_line_height: on the box of a cloud (:mod:`rgbsq.grasping.cloud_box`: the box
+        fallback and the obb baseline) taller than shallow_max_height, grasps whose line lies
+        above this fraction of the box's half height over its centre are dropped ("box_top").
+        The box gives every object vertical sides; a ball's, a lying bottle's or a cup's
+        slope near its top, where the pads of a grasp at 0.7 of the box's half height hold
+        only its top ~12 mm (README, "Box grasps near the top").
       max_contact_angle_deg: largest angle between a horizontal line and either contact normal.
       floor_margin: with a bin, the deepest depth keeps the padded gripper this far above the
         bin floor (placements that would touch the floor are not sampled).
@@ -227,6 +233,7 @@ class GraspPlannerConfig:
     floor_margin: float = 0.001
     horizontal_lines: bool = True
     line_heights: tuple[float, ...] = (0.0, 0.4, 0.7)
+    box_max_line_height: float = 0.4
     max_contact_angle_deg: float = 20.0
     sigma: float = 0.5
     region_size: float = 0.02
@@ -271,6 +278,7 @@ class GraspPlannerConfig:
             "min_pad_overlap": (0.0, 0.05),
             "line_on_pad": (0.0, 0.05),
             "shallow_max_height": (0.0, 0.5),
+            "box_max_line_height": (0.0, 0.99),
             "depth_step": (0.001, 0.05),
             "n_depths": (1, 10),
             "floor_margin": (0.0, 0.05),

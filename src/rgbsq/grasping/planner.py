@@ -28,7 +28,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.grasping.cloud_box import boxed_objects
+from rgbsq.grasping.cloud_box import below_box_top, boxed_objects
 from rgbsq.grasping.cloud_check import check_grasps
 from rgbsq.grasping.cloud_grasps import cloud_grasps, wants_cloud_grasps
 from rgbsq.grasping.config import GraspPlannerConfig
@@ -202,6 +202,19 @@ class GraspPlanner:
             [sample_sq_grasps(o.sq, o.instance_id, self.config, bin_geometry) for o in objects]
         )
 
+    def generate_on_boxes(
+        self, boxed: Sequence[SceneObject], bin_geometry: BinGeometry | None
+    ) -> CandidateSet:
+        """Candidates on cloud boxes (:func:`boxed_objects`), none with its grasp line near
+        the top of a tall box (:func:`below_box_top`)."""
+        cfg = self.config
+        return CandidateSet.concatenate(
+            [
+                below_box_top(sample_sq_grasps(o.sq, o.instance_id, cfg, bin_geometry), o.sq, cfg)
+                for o in boxed
+            ]
+        )
+
     def quality(
         self, objects: Sequence[SceneObject], cands: CandidateSet
     ) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -366,7 +379,7 @@ class GraspPlanner:
         if cfg.box_fallback and self.offers_cloud_fallback and room > 0 and unserved_targets:
             t = time.perf_counter()
             boxed = boxed_objects(objects, bin_geometry, only=unserved_targets)
-            box_cands = self.generate(boxed, bin_geometry)
+            box_cands = self.generate_on_boxes(boxed, bin_geometry)
             box_turn = contact_misalignment_deg(box_cands, {o.instance_id: o.sq for o in boxed})
             timings["box_grasps"] = 1e3 * (time.perf_counter() - t)
             n_sampled += len(box_cands) + sum(box_cands.rejected.values())

@@ -18,6 +18,7 @@ from rgbsq.sq import Superquadric
 REJECTION_REASONS: tuple[str, ...] = (
     "approach_limit",  # approach tilted more than max_tilt_deg from straight down
     "too_wide",  # width + opening margin exceeds the stroke
+    "box_top",  # on a tall cloud box: grasp line above box_max_line_height of its half height
     "low_quality",  # a contact region's mean SQ quality C̄_k ≤ sigma
     "cloud_mismatch",  # too little observed cloud between the pads, or only below the tips
     "collision_bin",  # gripper (swept) hits a bin wall or the floor

@@ -229,6 +229,54 @@ def test_push_moves_a_can_off_the_wall_in_the_cell_by_contact_only():
     assert gap_after > gap_before + 0.02, (gap_before, gap_after)
 
 
+def test_a_push_is_planned_from_the_arm_left_over_the_target_bin_with_its_wrist_turned():
+    """After a place the wrist can be turned over (wrist 2 at +pi/2): from there the elbow-up
+    branch nearest the arm reached the drag's end only on another branch, and the push of a
+    cup against the x+ wall (two ideal runs) was refused round after round. The plan now also
+    seeks the branch near home and the push turned by pi about its approach: it is planned,
+    every pose on one branch, the TCP where the push asks, and it starts from the arm."""
+    from rgbsq.cell import PickConfig
+    from rgbsq.cell.push_motion import PUSH_POSE_NAMES, _push_joints, plan_push_motion
+    from rgbsq.cell.sequence import UnreachableGraspError, _raised
+    from rgbsq.geometry.transforms import invert_transform
+    from rgbsq.grasping.push import PushCandidate, _pose
+    from rgbsq.robot.gripper import T_TOOL0_TCP
+    from rgbsq.robot.kinematics import fk_tool0
+    from rgbsq.sim.config import CellConfig
+
+    cell, cfg = CellConfig(), PickConfig()
+    d = np.array([-1.0, 0.0, 0.0])
+    start = _pose(np.zeros(3), np.array([0.0, -1.0, 0.0]), d, 0.0, 0.0)
+    start[:3, 3] = [0.577, -0.2146, 0.0936]  # the TCP of the pushes the runs refused
+    end = start.copy()
+    end[:3, 3] += 0.07 * d
+    push = PushCandidate(1, start, end, d, 0.07, 0.0016, ("bin/wall_x+",))
+    q_after_place = np.array([0.334, -1.128, 1.288, 1.41, 1.571, 0.684])
+    T_base_world = invert_transform(np.asarray(cell.T_world_base, dtype=float))
+    pre = start.copy()
+    pre[:3, 3] -= cfg.standoff * start[:3, 2]
+    as_before = {
+        "above": _raised(pre, cfg.safe_height),
+        "pregrasp": pre,
+        "contact": start,
+        "end": end,
+        "raise": _raised(end, cfg.safe_height),
+    }
+    with pytest.raises(UnreachableGraspError, match="different IK branch"):
+        _push_joints(as_before, q_after_place, T_base_world, cfg)  # the branch near the arm
+    plan = plan_push_motion(push, q_after_place, cell, cfg)
+    q_above = plan.joints["above"]
+    for name in PUSH_POSE_NAMES:
+        assert np.max(np.abs(plan.joints[name] - q_above)) <= cfg.branch_tol_rad, name
+        T = cell.T_world_base @ fk_tool0(plan.joints[name]) @ T_TOOL0_TCP
+        np.testing.assert_allclose(T, plan.T_world_tcp[name], atol=1e-6)
+    for name, target in (("contact", start), ("end", end)):
+        np.testing.assert_allclose(plan.T_world_tcp[name][:3, 3], target[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(plan.T_world_tcp[name][:3, 2], target[:3, 2], atol=1e-9)
+    approach = next(s for s in plan.steps if s.name == "approach").trajectory
+    np.testing.assert_allclose(approach.positions[0], q_after_place, atol=1e-9)
+
+
 def test_push_eval_summary_counts_backward_and_turned_pushes():
     from rgbsq.evaluation.push_eval import summarise
 

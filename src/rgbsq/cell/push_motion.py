@@ -17,6 +17,7 @@ import numpy as np
 
 from rgbsq.cell.config import PickConfig
 from rgbsq.cell.sequence import (
+    _FLIP_Z,
     PickPlan,
     Step,
     UnreachableGraspError,
@@ -35,24 +36,13 @@ from rgbsq.sim.config import CellConfig
 PUSH_POSE_NAMES = ("above", "pregrasp", "contact", "end", "raise")
 
 
-def plan_push_motion(
-    push: PushCandidate, q_current: np.ndarray, cell: CellConfig, cfg: PickConfig | None = None
-) -> PickPlan:
-    """Joint-space plan of ``push`` from ``q_current`` (6,) [rad]; raises UnreachableGraspError."""
-    cfg = cfg or PickConfig()
-    q0 = np.asarray(q_current, dtype=float)
-    T_base_world = invert_transform(np.asarray(cell.T_world_base, dtype=float))
-    start, end = push.T_world_start, push.T_world_end
-    pre = start.copy()
-    pre[:3, 3] -= cfg.standoff * start[:3, 2]  # back along the approach, as the push was checked
-    poses = {
-        "above": _raised(pre, cfg.safe_height),
-        "pregrasp": pre,
-        "contact": start,
-        "end": end,
-        "raise": _raised(end, cfg.safe_height),
-    }
-    q_above = _near_elbow_up(T_base_world @ poses["above"], q0)
+def _push_joints(
+    poses: dict[str, np.ndarray], q_ref: np.ndarray, T_base_world: np.ndarray, cfg: PickConfig
+) -> dict[str, np.ndarray]:
+    """Joints of the push ``poses`` on the elbow-up branch nearest ``q_ref`` (6,) [rad] at
+    ``above``, every later pose within ``branch_tol_rad`` of it; raises UnreachableGraspError."""
+    start = poses["contact"]
+    q_above = _near_elbow_up(T_base_world @ poses["above"], q_ref)
     if q_above is None:
         raise UnreachableGraspError("pregrasp", f"push start {start[:3, 3].round(3)} unreachable")
     joints = {"above": q_above}
@@ -65,6 +55,50 @@ def plan_push_motion(
         if float(np.max(np.abs(q - q_above))) > cfg.branch_tol_rad:
             raise UnreachableGraspError(name, f"push {name} needs a different IK branch")
         joints[name] = q
+    return joints
+
+
+def plan_push_motion(
+    push: PushCandidate, q_current: np.ndarray, cell: CellConfig, cfg: PickConfig | None = None
+) -> PickPlan:
+    """Joint-space plan of ``push`` from ``q_current`` (6,) [rad]; raises UnreachableGraspError.
+
+    The branch is sought near ``q_current`` and near ``cfg.home``, each for the push as planned
+    and turned by π about its approach (the closed fingers are symmetric about it, so the
+    push and its collision checks are the same); the one whose ``above`` joints lie nearest
+    ``q_current`` is kept. After a place the wrist can be turned over (wrist 2 at +π/2), and
+    from there a drag away from a wall needed another branch part-way: such a push was
+    refused round after round, with the arm not moving, until the run stopped with the
+    object left (two ideal runs, a cup against a wall; README, "Pushes after a place").
+    """
+    cfg = cfg or PickConfig()
+    q0 = np.asarray(q_current, dtype=float)
+    T_base_world = invert_transform(np.asarray(cell.T_world_base, dtype=float))
+    start, end = push.T_world_start, push.T_world_end
+    pre = start.copy()
+    pre[:3, 3] -= cfg.standoff * start[:3, 2]  # back along the approach, as the push was checked
+    planned = {
+        "above": _raised(pre, cfg.safe_height),
+        "pregrasp": pre,
+        "contact": start,
+        "end": end,
+        "raise": _raised(end, cfg.safe_height),
+    }
+    home = np.asarray(cfg.home, dtype=float)
+    options, errors = [], []
+    for flipped in (False, True):
+        candidate = {k: T @ _FLIP_Z for k, T in planned.items()} if flipped else planned
+        for q_ref in (q0, home):
+            try:
+                found = _push_joints(candidate, q_ref, T_base_world, cfg)
+            except UnreachableGraspError as error:
+                errors.append(error)
+                continue
+            options.append((float(np.max(np.abs(found["above"] - q0))), flipped, candidate, found))
+    if not options:
+        raise UnreachableGraspError(errors[0].reason, "; ".join(dict.fromkeys(map(str, errors))))
+    _, flipped, poses, joints = min(options, key=lambda o: o[0])
+    q_above = joints["above"]
     free = JointLimits().scaled(cfg.velocity_scale, cfg.acceleration_scale)
     slow = JointLimits().scaled(
         min(cfg.approach_velocity_scale, cfg.velocity_scale), cfg.acceleration_scale
@@ -77,7 +111,6 @@ def plan_push_motion(
         )  # fmt: skip
         return Step(name, "arm", traj)
 
-    home = np.asarray(cfg.home, dtype=float)
     steps = [
         Step("close_fingers", "gripper", knuckle=float(grp.KNUCKLE_MAX_RAD)),
         Step("approach", "arm", plan_point_to_point(q0, q_above, free, dt=cfg.trajectory_dt)),
@@ -93,4 +126,4 @@ def plan_push_motion(
         ),
         Step("open", "gripper", knuckle=0.0),
     ]
-    return PickPlan(poses, joints, False, tuple(steps))
+    return PickPlan(poses, joints, flipped, tuple(steps))

@@ -14,6 +14,7 @@ from rgbsq.evaluation.support_eval import (
     summarise,
     summarise_scored,
 )
+from rgbsq.fitting.pipeline import MONOCULAR_OUTLIER_STD_RATIO
 from rgbsq.grasping.support import rest_on_support
 from rgbsq.sq import Superquadric
 
@@ -127,6 +128,8 @@ def test_one_seeded_scene_end_to_end():
         log=lines.append,
     )
     assert out["options"]["depth_noise"] == "mono"
+    # the outlier removal the fitter used, resolved from the depth model (not the None asked)
+    assert out["options"]["fit_outlier_std_ratio"] == MONOCULAR_OUTLIER_STD_RATIO
     assert sum(v["n"] for v in out["summary"].values()) == len(out["changes"]) == len(lines)
     for r in out["changes"]:
         assert r["seed"] == 0

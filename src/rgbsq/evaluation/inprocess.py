@@ -461,6 +461,12 @@ def run_pick_physics(
         opts.cloud_fallback,
     )
     scenes = []
+    # the ratio the fitter uses, echoed in the options (None: no fitter, oracle SQs)
+    ratio = (
+        outlier_std_ratio_for(opts.depth_noise, opts.fit_outlier_std_ratio)
+        if opts.perception == "pipeline"
+        else None
+    )
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
         if opts.perception == "pipeline":
             rounds = PipelineRounds(
@@ -471,9 +477,7 @@ def run_pick_physics(
                 depth_alignment=depth_alignment_for(opts.depth_noise),
                 unsegmented_obstacles=opts.unsegmented_obstacles,
                 fit_floor_weight=opts.fit_floor_weight,
-                fit_outlier_std_ratio=outlier_std_ratio_for(
-                    opts.depth_noise, opts.fit_outlier_std_ratio
-                ),
+                fit_outlier_std_ratio=ratio,
             )
         else:
             rounds = OracleRounds(planner, opts.observed_clouds)
@@ -488,7 +492,7 @@ def run_pick_physics(
                 )
     return {
         "mode": rounds.mode,
-        "options": asdict(opts),
+        "options": {**asdict(opts), "fit_outlier_std_ratio": ratio},
         "planner": opts.planner,
         "scenes": [s.to_dict() for s in scenes],
         **totals(scenes),

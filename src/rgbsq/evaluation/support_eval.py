@@ -188,6 +188,7 @@ def run_support_eval(
     from rgbsq.grasping.support import rest_on_support
 
     plan = first_frame_plan(opts)
+    ratio = outlier_std_ratio_for(opts.depth_noise, opts.fit_outlier_std_ratio)  # echoed
     rows: list[dict[str, Any]] = []
     scored: list[dict[str, Any]] = []
     with SimSession(SimSessionConfig(depth_noise=opts.depth_noise)) as session:
@@ -198,9 +199,7 @@ def run_support_eval(
             cell,
             depth_alignment=depth_alignment_for(opts.depth_noise),
             fit_floor_weight=opts.fit_floor_weight,
-            fit_outlier_std_ratio=outlier_std_ratio_for(
-                opts.depth_noise, opts.fit_outlier_std_ratio
-            ),
+            fit_outlier_std_ratio=ratio,
         )
         for seed, truth, names, frame in first_frames(session, rounds, plan):
             fits, _absorbed = absorb_parts(frame.fits, camera_position=frame.camera_position)
@@ -219,7 +218,7 @@ def run_support_eval(
                     )
                     log(f"seed {seed} {r['object']}: {r['kind']} {r['added_mm']:+.1f} mm{errors}")
     return {
-        "options": dataclasses.asdict(opts),
+        "options": {**dataclasses.asdict(opts), "fit_outlier_std_ratio": ratio},
         "changes": rows,
         "summary": summarise(rows),
         "first_frame": {"sqs": scored, "summary": summarise_scored(scored)},

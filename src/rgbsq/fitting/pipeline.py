@@ -105,11 +105,15 @@ class FitterConfig:
     refine_prior_weight: float = 0.002
     optim_nfev: int = 40
     # refinement starts: the network SQ and its ambiguity hypotheses (fitting.hypotheses),
-    # screened together (batched LM on screen_points points), the best n_polish refined
+    # screened together (batched LM on screen_points points), the best n_polish refined.
+    # Five screening steps on 96 points rank the starts poorly (a start that polishes to the
+    # right fit can come below the third). 6 against 3 on eval fit's 500 unseen / 100 seen
+    # pairs, two noise seeds, lowered all twelve means (unseen, seed 0: 2.5° / 2.74 mm /
+    # 55.9 mm² to 2.1 / 2.63 / 53.4) for about a third more time (MODEL_CARD.md)
     hypotheses: bool = True
     screen_points: int = 96
     screen_iterations: int = 5
-    n_polish: int = 3
+    n_polish: int = 6
     polish_iterations: int = 10  # > 0: batched LM polish of the survivors; 0: scipy each
     polish_rtol: float = 3e-4  # a survivor leaves the polish once a step gains < this (relative)
     refine_grid: tuple[int, int] = (13, 22)  # (η, ω) counts of the coverage samples

@@ -82,6 +82,45 @@ def test_scenes_pair_by_seed_and_scene_options_and_the_rest_is_listed():
     assert cmp["versus_reference"]["tof"]["gsr_lead"]["value"] is None
 
 
+def test_repeated_runs_of_the_same_scenes_pair_run_by_run_in_the_order_given():
+    sq_1 = _result([_scene(s, 10, 10, 10, 10) for s in range(4)])
+    sq_2 = _result([_scene(s, 10, 11, 10, 10) for s in range(4)])
+    obb_1 = _result([_scene(s, 9, 10, 9, 10) for s in range(4)], planner="obb")
+    obb_2 = _result([_scene(s, 10, 10, 10, 10) for s in range(3)], planner="obb")
+    cmp = compare_methods(
+        [("sq", [("a1", sq_1), ("a2", sq_2)]), ("obb", [("b1", obb_1), ("b2", obb_2)])]
+    )
+    v = cmp["versus_reference"]["obb"]
+    assert v["paired_scenes"] == 7 and v["repeats"] == 2
+    (left,) = v["unpaired"]
+    assert left.startswith("sq: seed 3 (graph, ") and left.endswith("masks=geometric), run 2")
+    # first runs: 40/40 against 36/40; second runs, seeds 0-2: 30/33 against 30/30
+    assert v["gsr_lead"]["value"] == pytest.approx(70 / 73 - 66 / 70)
+    assert (v["gsr_lead"]["better"], v["gsr_lead"]["worse"]) == (4, 3)
+    assert cmp["methods"]["sq"]["scenes"] == 8 and cmp["methods"]["obb"]["attempts"] == 70
+
+
+def _width(lead):
+    return lead["ci95"][1] - lead["ci95"][0]
+
+
+def test_running_the_same_scenes_again_alike_does_not_narrow_the_interval():
+    # 12 scenes; the reference fails once in three of them. Four identical runs of each scene
+    # are no more evidence than one: drawn by scene, the interval stays the one of one run
+    ref = [(10, 11) if s % 4 == 0 else (10, 10) for s in range(12)]
+    other = [(10, 10)] * 12
+    once = paired_lead(ref, other, 2000, np.random.default_rng(0))
+    ref4, other4 = ref * 4, other * 4
+    scenes4 = list(range(12)) * 4
+    by_scene = paired_lead(ref4, other4, 2000, np.random.default_rng(0), clusters=scenes4)
+    one_by_one = paired_lead(ref4, other4, 2000, np.random.default_rng(0))
+    assert by_scene["value"] == pytest.approx(once["value"])
+    assert by_scene["ci95"] == pytest.approx(once["ci95"])
+    assert _width(one_by_one) < 0.75 * _width(once)  # what drawing runs one by one would claim
+    with pytest.raises(ValueError, match="clusters must name each"):
+        paired_lead(ref, other, 200, np.random.default_rng(0), clusters=[0, 1])
+
+
 def _physics_result(scenes, **options):
     """An `eval pick-physics --json` result: its scenes list their picks and count successes."""
     rows = [
@@ -125,8 +164,8 @@ def test_pick_physics_runs_pair_among_themselves_not_with_graph_runs():
 
 def test_bad_inputs_are_clear_errors():
     ok = _result([_scene(0, 1, 1, 1, 8)])
-    with pytest.raises(ValueError, match="appears twice"):
-        method_scenes([("a", ok), ("b", ok)])
+    with pytest.raises(ValueError, match="appears twice in one run"):
+        method_scenes([("a", _result([_scene(0, 1, 1, 1, 8), _scene(0, 1, 1, 1, 8)]))])
     with pytest.raises(ValueError, match="not an `rgbsq eval pick` or `eval pick-physics` result"):
         method_scenes([("x", {"gsr": 1.0})])
     with pytest.raises(ValueError, match="lacks 'placed'"):

@@ -202,8 +202,9 @@ def register(sub) -> None:
         nargs="+",
         metavar="NAME=RUN.json[,RUN.json...]",
         help="a method and its eval pick or eval pick-physics results (several runs pool "
-        "their scenes; scenes pair within one harness); the first is the reference the "
-        "others are compared with",
+        "their scenes; scenes pair within one harness; the same scenes run again pair run "
+        "by run, in the order given, and are drawn together); the first is the reference "
+        "the others are compared with",
     )
     c.add_argument("--draws", type=int, default=10_000, help="bootstrap draws of the scenes")
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")

@@ -17,8 +17,15 @@ over the paired scenes, with a 95 % percentile bootstrap interval: the paired sc
 with replacement, and each draw pools its picks and attempts again. It also counts the scenes
 where the reference did better, the same or worse.
 
-A method may pool several runs (default scenes and held-out ones, say); a scene may appear only
-once per method. Scenes without a partner are listed and left out of the lead.
+A method may pool several runs: default scenes and held-out ones, say, or the same scenes run
+again. Near a GSR of 1.0 one run per planner cannot tell 98 % from 97 %, and the simulator
+does not repeat itself (physics and ROS timing), so repeated runs of the same scenes are more
+draws. The k-th time a scene appears among a method's runs (in the order the files are given)
+pairs with its k-th time in the other method's: ``sq=a1.json,a2.json obb=b1.json,b2.json``
+pairs a1 with b1 and a2 with b2, scene by scene. The bootstrap then draws scenes, each with
+all its paired repeats: runs of one scene share its difficulty, so drawing them one by one
+would read them as more independent scenes than there are, and the interval too narrow.
+Scenes without a partner are listed and left out of the lead.
 """
 
 from __future__ import annotations
@@ -41,6 +48,8 @@ SCENE_OPTIONS = ("objects", "min_objects", "max_objects", "depth_noise", "masks"
 #: the harness names of the scene keys
 GRAPH, IN_PROCESS = "graph", "in-process"
 
+#: (seed, harness, the SCENE_OPTIONS values as strings, repeat): ``repeat`` k counts the
+#: earlier times the same scene appeared among one method's runs
 SceneKey = tuple
 
 
@@ -65,26 +74,33 @@ def harness_of(result: Mapping[str, Any]) -> str:
 
 
 def scene_key(
-    options: Mapping[str, Any], scene: Mapping[str, Any], harness: str = GRAPH
+    options: Mapping[str, Any], scene: Mapping[str, Any], harness: str = GRAPH, repeat: int = 0
 ) -> SceneKey:
-    """(seed, harness, then the :data:`SCENE_OPTIONS` values) of a scene of a run with
-    ``options``; an option a harness does not have is ``None``, an empty ``only`` too."""
+    """(seed, harness, then the :data:`SCENE_OPTIONS` values, then ``repeat``) of a scene of a
+    run with ``options``; an option a harness does not have is ``None``, an empty ``only``
+    too."""
     values = []
     for k in SCENE_OPTIONS:
         v = options.get(k)
         if isinstance(v, list | tuple):
             v = sorted(v) if v else None
         values.append(str(v))
-    return (int(scene["seed"]), harness, *values)
+    return (int(scene["seed"]), harness, *values, int(repeat))
+
+
+def same_scene(key: SceneKey) -> SceneKey:
+    """The key without its repeat index: every run of one scene."""
+    return key[:-1]
 
 
 def describe_key(key: SceneKey) -> str:
-    """A scene key for people: "seed 3 (graph, objects=builtin, ..., masks=geometric)"; options
-    that are None are left out."""
+    """A scene key for people: "seed 3 (graph, objects=builtin, ..., masks=geometric)", with
+    ", run 2" for its second appearance; options that are None are left out."""
     rest = ", ".join(
-        f"{k}={v}" for k, v in zip(SCENE_OPTIONS, key[2:], strict=True) if v != "None"
+        f"{k}={v}" for k, v in zip(SCENE_OPTIONS, key[2:-1], strict=True) if v != "None"
     )
-    return f"seed {key[0]} ({key[1]}, {rest})"
+    run = f", run {key[-1] + 1}" if key[-1] else ""
+    return f"seed {key[0]} ({key[1]}, {rest}){run}"
 
 
 def _counts(harness: str, scene: Mapping[str, Any], source: str) -> SceneCounts:
@@ -110,12 +126,13 @@ def _counts(harness: str, scene: Mapping[str, Any], source: str) -> SceneCounts:
 
 def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[SceneKey, SceneCounts]:
     """The scenes of one method's runs ((source name, ``eval pick`` or ``eval pick-physics``
-    result) pairs) by key.
+    result) pairs) by key; a scene that appears again gets the next repeat index.
 
-    Raises ValueError when a result lacks the fields of either, or when a scene appears twice
-    (two runs of one method on the same scenes must be compared as two methods).
+    Raises ValueError when a result lacks the fields of either, or when one result lists a
+    scene twice.
     """
     scenes: dict[SceneKey, SceneCounts] = {}
+    seen: dict[SceneKey, int] = {}  # same_scene key -> times it appeared so far
     for source, result in results:
         if not isinstance(result, Mapping) or "scenes" not in result or "options" not in result:
             raise ValueError(
@@ -123,17 +140,20 @@ def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[Scen
                 "(no scenes / options)"
             )
         harness = harness_of(result)
+        in_this: set[SceneKey] = set()
         for scene in result["scenes"]:
             try:
-                key = scene_key(result["options"], scene, harness)
+                first = scene_key(result["options"], scene, harness)
                 counts = _counts(harness, scene, source)
             except KeyError as err:
                 raise ValueError(f"{source}: a scene lacks {err}") from None
-            if key in scenes:
-                raise ValueError(
-                    f"{describe_key(key)} appears twice ({scenes[key].source} and {source})"
-                )
-            scenes[key] = counts
+            base = same_scene(first)
+            if base in in_this:
+                raise ValueError(f"{source}: {describe_key(first)} appears twice in one run")
+            in_this.add(base)
+            repeat = seen.get(base, 0)
+            seen[base] = repeat + 1
+            scenes[(*base, repeat)] = counts
     return scenes
 
 
@@ -172,13 +192,16 @@ def paired_lead(
     other: Sequence[tuple[int, int]],
     draws: int,
     rng: np.random.Generator,
+    clusters: Sequence[Any] | None = None,
 ) -> dict[str, Any]:
     """The reference's lead in a pooled ratio over paired scenes.
 
     ref, other: per paired scene, (successes, trials) of the reference and of the method, in
-    the same scene order. Returns ``value`` (pooled reference ratio minus pooled method ratio;
-    None when either has no trials), ``ci95`` (2.5 and 97.5 percentiles over ``draws``
-    bootstrap draws of the scenes; draws where either side has no trials are left out),
+    the same scene order. clusters: per paired scene, the scene it is a run of (repeated runs
+    of one scene share it; None: every paired scene its own). Returns ``value`` (pooled
+    reference ratio minus pooled method ratio; None when either has no trials), ``ci95`` (2.5
+    and 97.5 percentiles over ``draws`` bootstrap draws of the clusters, each with all its
+    paired scenes; draws where either side has no trials are left out),
     ``share_above_zero`` (the share of the draws where the reference leads) and the per-scene
     counts ``better`` / ``same`` / ``worse`` (the reference's scene ratio against the method's;
     scenes where either has no trials count in ``undecided``).
@@ -204,14 +227,31 @@ def paired_lead(
     value = _ratio(a[:, 0].sum(), a[:, 1].sum()) - _ratio(b[:, 0].sum(), b[:, 1].sum())
     if not np.isfinite(value):
         return out
-    idx = rng.integers(0, n, size=(draws, n))  # (draws, n) scene indices
-    lead = _ratio(a[idx, 0].sum(1), a[idx, 1].sum(1)) - _ratio(b[idx, 0].sum(1), b[idx, 1].sum(1))
+    if clusters is not None and len(clusters) != n:
+        raise ValueError(f"clusters must name each of the {n} paired scenes, got {len(clusters)}")
+    # per-cluster sums (m, 2): a draw of clusters pools the counts of all their scenes
+    labels = np.arange(n) if clusters is None else _cluster_labels(clusters)
+    m = int(labels.max()) + 1
+    a_c = np.zeros((m, 2))
+    b_c = np.zeros((m, 2))
+    np.add.at(a_c, labels, a)
+    np.add.at(b_c, labels, b)
+    idx = rng.integers(0, m, size=(draws, m))  # (draws, m) cluster indices
+    lead = _ratio(a_c[idx, 0].sum(1), a_c[idx, 1].sum(1)) - _ratio(
+        b_c[idx, 0].sum(1), b_c[idx, 1].sum(1)
+    )
     lead = lead[np.isfinite(lead)]
     out["value"] = float(value)
     if len(lead):
         out["ci95"] = [float(np.percentile(lead, 2.5)), float(np.percentile(lead, 97.5))]
         out["share_above_zero"] = float(np.mean(lead > 1e-12))
     return out
+
+
+def _cluster_labels(clusters: Sequence[Any]) -> np.ndarray:
+    """0..m-1 labels (n,) of hashable cluster names, numbered in order of first appearance."""
+    index: dict[Any, int] = {}
+    return np.array([index.setdefault(c, len(index)) for c in clusters], dtype=np.int64)
 
 
 def compare_methods(
@@ -225,7 +265,8 @@ def compare_methods(
     "versus_reference": {name: {"paired_scenes", "unpaired", "reference", "method",
     "gsr_lead", "clearance_lead"}}, "bootstrap": {"draws", "seed"}}``: ``reference`` and
     ``method`` are the pooled figures over the paired scenes only, the leads as
-    :func:`paired_lead`. Raises ValueError for fewer than two methods, a name used twice, a
+    :func:`paired_lead` (repeated runs of a scene drawn together), ``repeats`` the most runs
+    of one paired scene. Raises ValueError for fewer than two methods, a name used twice, a
     bad result, or a paired scene whose object count differs between the methods (then the
     same key did not build the same scene).
     """
@@ -252,8 +293,10 @@ def compare_methods(
                 )
         unpaired = [f"{ref_name}: {describe_key(k)}" for k in sorted(set(ref) - set(other))]
         unpaired += [f"{name}: {describe_key(k)}" for k in sorted(set(other) - set(ref))]
+        clusters = [same_scene(k) for k in keys]
         versus[name] = {
             "paired_scenes": len(keys),
+            "repeats": max((k[-1] + 1 for k in keys), default=0),
             "unpaired": unpaired,
             "reference": pooled([ref[k] for k in keys]),
             "method": pooled([other[k] for k in keys]),
@@ -262,12 +305,14 @@ def compare_methods(
                 [(other[k].picks, other[k].attempts) for k in keys],
                 draws,
                 rng,
+                clusters,
             ),
             "clearance_lead": paired_lead(
                 [(min(ref[k].placed, ref[k].objects), ref[k].objects) for k in keys],
                 [(min(other[k].placed, other[k].objects), other[k].objects) for k in keys],
                 draws,
                 rng,
+                clusters,
             ),
         }
     return {

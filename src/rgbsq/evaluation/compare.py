@@ -153,7 +153,7 @@ def method_scenes(results: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[Scen
             in_this.add(base)
             repeat = seen.get(base, 0)
             seen[base] = repeat + 1
-            scenes[(*base, repeat)] = counts
+            scenes[scene_key(result["options"], scene, harness, repeat)] = counts
     return scenes
 
 

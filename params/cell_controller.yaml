@@ -89,6 +89,11 @@ cell_controller:
     open_margin: 0.0
     # max joint change allowed between pre-grasp, grasp and lift on one IK branch [rad]
     branch_tol_rad: 1.0
+    # on the straight moves near the bins (down, descend, lift, lower, retreat) the forearm and
+    # the wrists stay this far from the bin walls, or the grasp counts as unreachable and the
+    # next one is taken [m] (the planning scene holds only the gripper and the wrist flange:
+    # wrist 1 stopped on the source bin's wall in the descent, rgbsq.cell.arm_clearance)
+    arm_wall_margin: 0.005
     # --- motion -----------------------------------------------------------------------------------
     # fraction of the UR5e joint speed / acceleration limits for free moves
     velocity_scale: 0.6

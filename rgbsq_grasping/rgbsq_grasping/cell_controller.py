@@ -182,6 +182,12 @@ _FLOAT_PARAMS = {
         (0.01, 3.14),
     ),
     "open_margin": (0.0, "extra opening over the planner's width [m]", (0.0, 0.085)),
+    "arm_wall_margin": (
+        0.005,
+        "on the straight moves near the bins the forearm and wrists stay this far from the bin "
+        "walls, or the grasp is unreachable and the next one is taken [m]",
+        (0.0, 0.05),
+    ),
     "min_held_gap": (0.004, "gap after closing above which something is held [m]", (0.0, 0.085)),
     "grip_force": (100.0, "closing force [N]", (20.0, 235.0)),
     "grip_speed": (0.10, "per-finger closing speed [m/s]", (0.02, 0.15)),

@@ -41,6 +41,9 @@ class PickConfig:
     min_held_gap: after closing, a gap above this means something is held [m].
     grip_force, grip_speed: closing force [N] and per-finger speed [m/s].
     home: (6,) joint angles of the home pose [rad] (start and end of a run).
+    arm_wall_margin: on the straight moves near the bins, every arm link (upper arm to wrist 3)
+        stays this far from the bin walls [m], or the grasp is unreachable
+        (:mod:`rgbsq.cell.arm_clearance`).
     """
 
     standoff: float = 0.10
@@ -61,6 +64,7 @@ class PickConfig:
     grip_force: float = 100.0
     grip_speed: float = 0.10
     home: tuple[float, ...] = field(default_factory=lambda: tuple(float(v) for v in Q_HOME))
+    arm_wall_margin: float = 0.005
 
     def __post_init__(self) -> None:
         _check(self, "standoff", 0.0, 0.5)
@@ -86,6 +90,7 @@ class PickConfig:
         _check(self, "min_held_gap", 0.0, grp.GAP_MAX_M)
         _check(self, "grip_force", grp.FORCE_MIN_N, grp.FORCE_MAX_N)
         _check(self, "grip_speed", grp.SPEED_MIN_MPS, grp.SPEED_MAX_MPS)
+        _check(self, "arm_wall_margin", 0.0, 0.05)
         home = np.asarray(self.home, dtype=float)
         if home.shape != (6,) or not np.all(np.isfinite(home)):
             raise ConfigError(f"PickConfig.home must be 6 finite joint angles, got {self.home!r}")

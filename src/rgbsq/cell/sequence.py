@@ -17,7 +17,9 @@ shoulder → wrist, so the upper arm stays high above the bin walls) nearest the
 pre-grasp, grasp and lift take the solution nearest ``above`` and must stay within
 ``branch_tol_rad`` of it on every joint (no branch flip near the object); the same holds between
 the transfer and the place poses. A parallel gripper is symmetric, so the grasp turned by π about
-the approach is tried as well and the cheaper one kept.
+the approach is tried as well and the cheaper one kept, unless an arm link would come within
+``arm_wall_margin`` of a bin wall on one of the straight moves near the bins
+(:mod:`rgbsq.cell.arm_clearance`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rgbsq.cell.arm_clearance import bin_walls, first_arm_contact, waypoints
 from rgbsq.cell.config import PickConfig
 from rgbsq.errors import InvalidInputError, RgbsqError
 from rgbsq.geometry.transforms import invert_transform
@@ -299,7 +302,9 @@ def plan_pick(
     q_current: (6,) current arm joints [rad], order rgbsq.robot.JOINT_NAMES.
     place_slot: which drop spot (:func:`place_spots`, cyclic) the object goes to, e.g. the
         number of objects placed so far in the run.
-    Raises UnreachableGraspError (no consistent branch) or InvalidInputError (bad input).
+    Raises UnreachableGraspError (no consistent branch; reason "arm": on both branches an arm
+    link would come within ``cfg.arm_wall_margin`` of a bin wall on a move near the bins,
+    :mod:`rgbsq.cell.arm_clearance`) or InvalidInputError (bad input).
     """
     cfg = cfg or PickConfig()
     T = _check_pose(T_world_grasp, "T_world_grasp")
@@ -310,7 +315,7 @@ def plan_pick(
         raise InvalidInputError(f"width must be in [0, {grp.GAP_MAX_M}] m, got {width}")
     spots = place_spots(cell, cfg)
     spot = spots[int(place_slot) % len(spots)]
-    best, best_cost, errors = None, np.inf, []
+    options, errors = [], []
     for flipped, Tg in ((False, T), (True, T @ _FLIP_Z)):
         try:
             poses, joints = solve_branch(Tg, q0, cell, cfg, spot)
@@ -319,11 +324,59 @@ def plan_pick(
             continue
         order = [q0] + [joints[n] for n in POSE_NAMES]
         cost = sum(float(np.max(np.abs(b - a))) for a, b in itertools.pairwise(order))
-        if cost < best_cost:
-            best, best_cost = (flipped, poses, joints), cost
-    if best is None:
+        options.append((cost, flipped, poses, joints))
+    if not options:
         raise UnreachableGraspError(errors[0].reason, "; ".join(str(e) for e in errors))
-    flipped, poses, joints = best
+    walls = bin_walls(cell)
+    blocked = []
+    for _cost, flipped, poses, joints in sorted(options, key=lambda o: o[0]):
+        steps = _pick_steps(poses, joints, q0, cell, cfg, width)
+        contact = _arm_contact(steps, cell, cfg, walls)
+        if contact is None:
+            return PickPlan(poses, joints, flipped, steps)
+        blocked.append(contact)
+    raise UnreachableGraspError(
+        "arm",
+        "; ".join(
+            f"the {link} would come within {cfg.arm_wall_margin * 1e3:.0f} mm of the "
+            f"{wall} on the {step} move"
+            for step, link, wall in blocked
+        ),
+    )
+
+
+#: the straight moves of a pick that run near the bins (checked by :func:`_arm_contact`)
+_NEAR_BIN_STEPS = ("down", "descend", "lift", "lower", "retreat")
+
+
+def _arm_contact(
+    steps: tuple[Step, ...], cell: CellConfig, cfg: PickConfig, walls: list
+) -> tuple[str, str, str] | None:
+    """(step, link, wall) of the first arm link that comes within ``cfg.arm_wall_margin`` of a
+    bin wall on a move near the bins (:mod:`rgbsq.cell.arm_clearance`), or None."""
+    for step in steps:
+        if step.trajectory is None or step.name not in _NEAR_BIN_STEPS:
+            continue
+        contact = first_arm_contact(
+            waypoints(step.trajectory.positions),
+            cell.T_world_base,
+            walls,
+            margin=cfg.arm_wall_margin,
+        )
+        if contact is not None:
+            return step.name, contact.link, contact.wall
+    return None
+
+
+def _pick_steps(
+    poses: dict[str, np.ndarray],
+    joints: dict[str, np.ndarray],
+    q0: np.ndarray,
+    cell: CellConfig,
+    cfg: PickConfig,
+    width: float,
+) -> tuple[Step, ...]:
+    """The steps of one pick along the poses and joints of :func:`solve_branch`."""
     free = JointLimits().scaled(cfg.velocity_scale, cfg.acceleration_scale)
     slow = _slow_limits(cfg)
     opening = min(grp.GAP_MAX_M, float(width) + cfg.open_margin)
@@ -354,8 +407,7 @@ def plan_pick(
         Step("release", "gripper", knuckle=0.0),
         line("retreat", "place", "transfer", free),
     ]
-    steps = tuple(steps)
-    return PickPlan(poses, joints, flipped, steps)
+    return tuple(steps)
 
 
 def straight_line(

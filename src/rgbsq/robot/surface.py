@@ -13,6 +13,7 @@ import functools
 import numpy as np
 import numpy.typing as npt
 
+from rgbsq.errors import InvalidInputError
 from rgbsq.robot import gripper as grp
 from rgbsq.robot import urdf
 from rgbsq.robot.kinematics import link_frames
@@ -91,6 +92,36 @@ def _link_points(spacing: float) -> tuple[np.ndarray, ...]:
     return links
 
 
+def _moving_link_frames(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(URDF frames (..., 6, 4, 4) of the six moving links, tool0 (..., 4, 4)) in base_link."""
+    F = link_frames(q)  # (..., 7, 4, 4)
+    c, s = np.cos(q), np.sin(q)
+    Rz = np.zeros((*q.shape, 4, 4))
+    Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1] = c, -s, s, c
+    Rz[..., 2, 2] = Rz[..., 3, 3] = 1.0
+    return F[..., :6, :, :] @ Rz, F[..., 6, :, :]
+
+
+def link_surface_points(
+    q: npt.ArrayLike, links: tuple[str, ...], spacing: float = 0.015
+) -> np.ndarray:
+    """Points on the surfaces of the arm links named in ``links`` (of LINK_NAMES) in
+    ``base_link``, (..., N, 3) [m], for joints ``q`` (..., 6) [rad]; N is fixed for a given
+    ``links`` and ``spacing``, in the order of ``links``."""
+    q = np.asarray(q, dtype=float)
+    unknown = [n for n in links if n not in LINK_NAMES]
+    if unknown:
+        raise InvalidInputError(f"unknown arm links {unknown}; known: {LINK_NAMES}")
+    frames, _ = _moving_link_frames(q)
+    points = _link_points(spacing)[1:]
+    out = []
+    for name in links:
+        k = LINK_NAMES.index(name)
+        T = frames[..., k, :, :]
+        out.append(points[k] @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
+    return np.concatenate(out, axis=-2)
+
+
 def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
     """Points on the arm and gripper surfaces in ``base_link``, (..., N, 3) [m], for joints
     ``q`` (..., 6) [rad]; neighbouring points lie about ``spacing`` [m] apart.
@@ -99,18 +130,10 @@ def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:
     so its frame is ``link_frames(q)[k] @ Rz(q_k)``; the gripper is fixed to tool0.
     """
     q = np.asarray(q, dtype=float)
-    F = link_frames(q)  # (..., 7, 4, 4)
-    c, s = np.cos(q), np.sin(q)
-    Rz = np.zeros((*q.shape, 4, 4))
-    Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1] = c, -s, s, c
-    Rz[..., 2, 2] = Rz[..., 3, 3] = 1.0
-    frames = F[..., :6, :, :] @ Rz  # (..., 6, 4, 4): URDF frames of the six moving links
     links = _link_points(spacing)
     out = [np.broadcast_to(links[0], (*q.shape[:-1], *links[0].shape))]
-    for k, pts in enumerate(links[1:]):
-        T = frames[..., k, :, :]
-        out.append(pts @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
-    T = F[..., 6, :, :]
+    out.append(link_surface_points(q, LINK_NAMES, spacing))
+    _, T = _moving_link_frames(q)
     g = _gripper_points(spacing)
     out.append(g @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
     return np.concatenate(out, axis=-2)

@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rgbsq.errors import InvalidInputError
+from rgbsq.grasping.types import BinGeometry
 from rgbsq.robot.surface import link_surface_points
 from rgbsq.sim.config import BinConfig, CellConfig
 
@@ -58,20 +59,13 @@ class ArmContact:
 
 
 def _walls(prefix: str, b: BinConfig) -> list[WallBox]:
-    lx, ly, h = (float(v) for v in b.inner_size)
-    t = float(b.wall)
-    local = (
-        ("wall_x+", (t, ly + 2 * t, h), (lx / 2 + t / 2, 0.0, h / 2)),
-        ("wall_x-", (t, ly + 2 * t, h), (-lx / 2 - t / 2, 0.0, h / 2)),
-        ("wall_y+", (lx, t, h), (0.0, ly / 2 + t / 2, h / 2)),
-        ("wall_y-", (lx, t, h), (0.0, -ly / 2 - t / 2, h / 2)),
-    )
-    out = []
-    for name, size, centre in local:
-        T = np.eye(4)
-        T[:3, 3] = centre
-        out.append(WallBox(f"{prefix}/{name}", size, np.asarray(b.T_world_bin, float) @ T))
-    return out
+    """The walls of bin ``b`` (the planning scene's bin boxes without the floor)."""
+    boxes = BinGeometry(b.T_world_bin, inner_size=b.inner_size, wall_thickness=b.wall).boxes()
+    return [
+        WallBox(f"{prefix}/{name.split('/', 1)[1]}", tuple(float(v) for v in size), T)
+        for name, size, T in boxes
+        if name != "bin/floor"
+    ]
 
 
 def bin_walls(cell: CellConfig) -> list[WallBox]:

@@ -16,7 +16,7 @@ CELL = CellConfig()
 
 def _leaning(x, y, z, tilt_deg, azimuth_deg):
     """TCP pose at (x, y, z) whose approach leans ``tilt_deg`` from straight down towards the
-    world azimuth ``azimuth_deg`` (the wrist then sits on the other side, over the bin)."""
+    world azimuth ``azimuth_deg``."""
     t, a = np.radians(tilt_deg), np.radians(azimuth_deg)
     approach = np.array([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), -np.cos(t)])
     closing = np.cross([0.0, 0.0, 1.0], approach)
@@ -27,8 +27,8 @@ def _leaning(x, y, z, tilt_deg, azimuth_deg):
     return T
 
 
-#: leans 60 deg towards +x+y near the source bin's y+ wall: wrist 1 meets the x- wall on the
-#: way down (in PyBullet too, see the last test)
+#: leans 60 deg towards +x+y near the source bin's y+ wall: wrist 1 meets a wall of the source
+#: bin on the way down (in PyBullet too, see the last test)
 WRIST_ON_THE_WALL = _leaning(0.40, -0.16, 0.03, 60.0, 45.0)
 
 

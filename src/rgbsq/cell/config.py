@@ -41,8 +41,8 @@ class PickConfig:
     min_held_gap: after closing, a gap above this means something is held [m].
     grip_force, grip_speed: closing force [N] and per-finger speed [m/s].
     home: (6,) joint angles of the home pose [rad] (start and end of a run).
-    arm_wall_margin: on the straight moves near the bins, every arm link (upper arm to wrist 3)
-        stays this far from the bin walls [m], or the grasp is unreachable
+    arm_wall_margin: on the straight moves near the bins, the forearm and the three wrist links
+        stay this far from the bin walls [m], or the grasp is unreachable
         (:mod:`rgbsq.cell.arm_clearance`).
     """
 

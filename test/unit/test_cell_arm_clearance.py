@@ -98,7 +98,7 @@ def test_without_the_check_the_simulated_wrist_stops_on_the_wall(monkeypatch):
     from rgbsq.bridge import SimSession, SimSessionConfig
     from rgbsq.evaluation.inprocess import _robot_contacts, _run_arm
 
-    monkeypatch.setattr(sequence, "_arm_contact", lambda *args, **kwargs: None)
+    monkeypatch.setattr(sequence, "arm_wall_contact", lambda *args, **kwargs: None)
     with SimSession(SimSessionConfig()) as session:
         plan = plan_pick(WRIST_ON_THE_WALL, 0.05, session.arm_positions(), CELL, PickConfig())
         codes, contacts = [], ()

@@ -8,14 +8,14 @@ the grasp ("goal missed" on the descent, wrist_1_link against the source bin), a
 grasp, planned again from the same image, stopped it again (four times in a row in one
 in-process scene). This module checks the straight moves near the bins against the walls of
 both bins, with the arm links' own cylinders (:data:`rgbsq.robot.urdf.ARM_CYLINDERS`, placed by
-the analytic forward kinematics, :func:`rgbsq.robot.surface.link_surface_points`), so
+the analytic forward kinematics, :func:`rgbsq.robot.surface.per_link_surface_points`), so
 :func:`rgbsq.cell.sequence.plan_pick` can refuse such a grasp before the arm moves and the
 controller takes the next one.
 
 Points on the link surfaces are tested against each wall box grown by ``margin`` on every
 side; with points ``spacing`` apart and ``2 * margin + wall thickness`` above ``spacing`` (5 mm,
 1 cm walls and 15 mm by default), a surface crossing a wall leaves a point inside its grown
-box. About 10 ms per move of ten waypoints on this CPU.
+box. ``rgbsq bench sim --json`` reports its time per pick (``pick_arm_check_ms``).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from rgbsq.errors import InvalidInputError
 from rgbsq.grasping.types import BinGeometry
-from rgbsq.robot.surface import link_surface_points
+from rgbsq.robot.surface import per_link_surface_points
 from rgbsq.sim.config import BinConfig, CellConfig
 
 #: links checked: the forearm reaches lowest of the long links (the elbow-up branches of
@@ -89,7 +89,7 @@ def first_arm_contact(
     if len(q) == 0 or not walls:
         return None
     T = np.asarray(T_world_base, dtype=float)
-    per_link = [link_surface_points(q, (name,), spacing) for name in links]  # (M, n_k, 3) each
+    per_link = per_link_surface_points(q, links, spacing)  # (M, n_k, 3) each
     counts = np.cumsum([p.shape[1] for p in per_link])
     P = np.concatenate(per_link, axis=1) @ T[:3, :3].T + T[:3, 3]  # (M, N, 3) world
     hits = np.zeros(P.shape[:2], dtype=int)  # wall index + 1 of each point, 0 = clear

@@ -331,7 +331,7 @@ def plan_pick(
     blocked = []
     for _cost, flipped, poses, joints in sorted(options, key=lambda o: o[0]):
         steps = _pick_steps(poses, joints, q0, cell, cfg, width)
-        contact = _arm_contact(steps, cell, cfg, walls)
+        contact = arm_wall_contact(steps, cell, cfg, walls)
         if contact is None:
             return PickPlan(poses, joints, flipped, steps)
         blocked.append(contact)
@@ -345,11 +345,11 @@ def plan_pick(
     )
 
 
-#: the straight moves of a pick that run near the bins (checked by :func:`_arm_contact`)
+#: the straight moves of a pick that run near the bins (checked by :func:`arm_wall_contact`)
 _NEAR_BIN_STEPS = ("down", "descend", "lift", "lower", "retreat")
 
 
-def _arm_contact(
+def arm_wall_contact(
     steps: tuple[Step, ...], cell: CellConfig, cfg: PickConfig, walls: list
 ) -> tuple[str, str, str] | None:
     """(step, link, wall) of the first arm link that comes within ``cfg.arm_wall_margin`` of a

@@ -102,12 +102,12 @@ def _moving_link_frames(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return F[..., :6, :, :] @ Rz, F[..., 6, :, :]
 
 
-def link_surface_points(
+def per_link_surface_points(
     q: npt.ArrayLike, links: tuple[str, ...], spacing: float = 0.015
-) -> np.ndarray:
-    """Points on the surfaces of the arm links named in ``links`` (of LINK_NAMES) in
-    ``base_link``, (..., N, 3) [m], for joints ``q`` (..., 6) [rad]; N is fixed for a given
-    ``links`` and ``spacing``, in the order of ``links``."""
+) -> list[np.ndarray]:
+    """Points on the surface of each arm link named in ``links`` (of LINK_NAMES) in
+    ``base_link``, one (..., n_k, 3) array [m] per link in the order of ``links``, for joints
+    ``q`` (..., 6) [rad] (one forward kinematics for all of them)."""
     q = np.asarray(q, dtype=float)
     unknown = [n for n in links if n not in LINK_NAMES]
     if unknown:
@@ -119,7 +119,14 @@ def link_surface_points(
         k = LINK_NAMES.index(name)
         T = frames[..., k, :, :]
         out.append(points[k] @ np.swapaxes(T[..., :3, :3], -1, -2) + T[..., None, :3, 3])
-    return np.concatenate(out, axis=-2)
+    return out
+
+
+def link_surface_points(
+    q: npt.ArrayLike, links: tuple[str, ...], spacing: float = 0.015
+) -> np.ndarray:
+    """:func:`per_link_surface_points` concatenated: (..., N, 3) [m] in ``base_link``."""
+    return np.concatenate(per_link_surface_points(q, links, spacing), axis=-2)
 
 
 def arm_surface_points(q: npt.ArrayLike, spacing: float = 0.015) -> np.ndarray:

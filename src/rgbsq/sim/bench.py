@@ -40,6 +40,44 @@ def measure_render(cell, n_frames: int = 15) -> tuple[float, float]:
     return float(np.median(wall)), float(np.median(cpu))
 
 
+def measure_pick_plan(n_grasps: int = 40, seed: int = 0) -> tuple[float, float]:
+    """(median ms of :func:`rgbsq.cell.plan_pick`, median ms of its arm-wall check alone) over
+    ``n_grasps`` seeded grasps in the source bin (4 cm up, leaning up to 30 deg), from home."""
+    from rgbsq.cell import PickConfig, UnreachableGraspError, plan_pick
+    from rgbsq.cell.arm_clearance import bin_walls
+    from rgbsq.cell.sequence import arm_wall_contact
+    from rgbsq.robot.ur5e import Q_HOME
+    from rgbsq.sim.config import CellConfig
+
+    cell, cfg = CellConfig(), PickConfig()
+    rng = np.random.default_rng(seed)
+    centre = np.asarray(cell.source_bin.T_world_bin)[:3, 3]
+    lx, ly, _ = cell.source_bin.inner_size
+    walls = bin_walls(cell)
+    plan_ms, check_ms = [], []
+    for _ in range(n_grasps):
+        tilt, azimuth = np.radians(rng.uniform(0, 30)), rng.uniform(0, 2 * np.pi)
+        approach = np.array(
+            [np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), -np.cos(tilt)]
+        )
+        closing = np.cross([np.cos(azimuth + 1.0), np.sin(azimuth + 1.0), 0.0], approach)
+        closing /= np.linalg.norm(closing)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2] = closing, np.cross(approach, closing), approach
+        offset = np.array([rng.uniform(-0.35, 0.35) * lx, rng.uniform(-0.35, 0.35) * ly, 0.04])
+        T[:3, 3] = centre + offset
+        t0 = time.perf_counter()
+        try:
+            plan = plan_pick(T, 0.05, Q_HOME, cell, cfg)
+        except UnreachableGraspError:
+            continue
+        plan_ms.append(1e3 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        arm_wall_contact(plan.steps, cell, cfg, walls)
+        check_ms.append(1e3 * (time.perf_counter() - t0))
+    return float(np.median(plan_ms)), float(np.median(check_ms))
+
+
 def run_sim_bench(
     n_objects: int = 15,
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4),
@@ -84,9 +122,11 @@ def run_sim_bench(
 
         out["ik_solves_per_s"] = float(measure_ik_solves_per_s())
         out["trajectory_plan_ms"] = float(measure_trajectory_plan_ms())
+        out["pick_plan_ms"], out["pick_arm_check_ms"] = measure_pick_plan()
     except ImportError as exc:
         out["ik_solves_per_s"] = None
         out["trajectory_plan_ms"] = None
+        out["pick_plan_ms"] = out["pick_arm_check_ms"] = None
         out["robot_bench_unavailable"] = f"rgbsq.robot.bench not importable: {exc}"
     out["physics_note"] = (
         "median over seeds, measured right after reset_scene with Bullet sleeping enabled "

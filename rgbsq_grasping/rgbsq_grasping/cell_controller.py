@@ -57,6 +57,7 @@ from rgbsq.cell import (
     append_record,
     bucket_timings,
     held_after_close,
+    offered_grasps,
     place_spots,
     placed,
     plan_move,
@@ -1052,8 +1053,9 @@ class CellController(Node):
         self._streak_pushes = []
         q, _ = self._current()
         plan, skipped, chosen = None, [], None
-        cands = [cands[i] for i in untried_first([c[0] for c in cands], self._failed_grasps)]
-        for T, width, instance, source in cands:
+        extra["offered_grasps"] = offered_grasps(cands)
+        order = untried_first([c[0] for c in cands], self._failed_grasps)
+        for rank, (T, width, instance, source) in ((i, cands[i]) for i in order):
             try:
                 plan = plan_pick(
                     T,
@@ -1064,6 +1066,7 @@ class CellController(Node):
                     place_slot=self._drop_spots.next_slot(),
                 )
                 chosen = (T, width, instance, source)
+                extra["chosen_offer"] = rank  # its place in offered_grasps
                 break
             except (UnreachableGraspError, ValueError) as error:
                 skipped.append(
@@ -1073,7 +1076,7 @@ class CellController(Node):
         if plan is None:
             return PickRecord(
                 round_id,
-                int(cands[0][2]),
+                int(cands[order[0]][2]),
                 {},
                 timings,
                 "skipped",

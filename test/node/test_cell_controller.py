@@ -141,6 +141,12 @@ def test_controller_survives_restarts_and_skips_unreachable(node_graph, tmp_path
         assert r["grasp"]["source"] == "sq"  # the candidate's origin, passed on from PlanGrasp
         skipped = r["extra"]["skipped_grasps"]
         assert any(np.allclose(s["position"], UNREACHABLE_XYZ) for s in skipped), r["extra"]
+        # the log keeps what PlanGrasp offered, and which of them was run
+        offers = r["extra"]["offered_grasps"]
+        np.testing.assert_allclose(offers[0]["position"], UNREACHABLE_XYZ, atol=1e-4)
+        run = offers[r["extra"]["chosen_offer"]]
+        np.testing.assert_allclose(run["position"], r["grasp"]["position"], atol=1e-4)
+        assert run["source"] == r["grasp"]["source"]
         assert r["timings"]["motion"] > 0
     assert summary[0]["attempts"] == len(executed)
     # the log names the true object of every pick, and what was left

@@ -3,6 +3,7 @@
 import json
 import time
 
+import numpy as np
 import pytest
 
 from rgbsq.cell import (
@@ -12,6 +13,7 @@ from rgbsq.cell import (
     append_record,
     bucket_timings,
     held_after_close,
+    offered_grasps,
     placed,
     read_records,
     stage_details,
@@ -26,6 +28,28 @@ def _record(attempt, outcome="success", **kw):
     return PickRecord(
         attempt, 3, {"position": [0.4, -0.3, 0.05], "width": 0.04}, TIMES, outcome, **kw
     )
+
+
+def test_offered_grasps_keep_each_grasp_s_pose_and_score_in_order():
+    from scipy.spatial.transform import Rotation
+
+    down = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) straight down, x (closing) along +x
+    T1 = np.eye(4)
+    T1[:3, :3], T1[:3, 3] = down, [0.40, -0.30, 0.05]
+    T2 = np.eye(4)
+    T2[:3, :3] = Rotation.from_euler("x", 30, degrees=True).as_matrix() @ down
+    T2[:3, 3] = [0.45, -0.25, 0.06]
+    out = offered_grasps([(T1, 0.04, 3, "sq"), (T2, 0.07, 5, "box")])
+    assert [g["instance"] for g in out] == [3, 5] and [g["source"] for g in out] == ["sq", "box"]
+    assert out[0]["top_down"] == 1.0
+    assert out[1]["top_down"] == pytest.approx(np.cos(np.pi / 6), abs=1e-4)
+    assert out[0]["closing"] == [1.0, 0.0, 0.0] and out[1]["width"] == 0.07
+    np.testing.assert_allclose(out[1]["position"], [0.45, -0.25, 0.06])
+    json.dumps(out)  # plain JSON
+    bad = T1.copy()
+    bad[0, 3] = np.nan
+    with pytest.raises(InvalidInputError, match="finite"):
+        offered_grasps([(bad, 0.04, 3, "sq")])
 
 
 def test_json_lines_round_trip(tmp_path):

@@ -120,6 +120,33 @@ class PickRecord:
         return cls(**kwargs)
 
 
+def offered_grasps(candidates: Iterable[tuple[Any, float, int, str]]) -> list[dict[str, Any]]:
+    """The planner's ranked grasps as a pick record keeps them (``extra["offered_grasps"]``,
+    best first), so a log shows what else the controller could have tried.
+
+    candidates: (T_world_tcp (4, 4), width [m], instance id, source) each, as PlanGrasp
+    returned them. Each entry: instance, source, width [m], position [m] (world), approach
+    and closing (the TCP's z and x axes, unit, world) and top_down (−approach·z, the ranking's
+    score)."""
+    out = []
+    for T, width, instance, source in candidates:
+        T = np.asarray(T, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise InvalidInputError(f"a grasp pose must be a finite (4, 4) matrix, got {T.shape}")
+        out.append(
+            {
+                "instance": int(instance),
+                "source": str(source),
+                "width": round(float(width), 5),
+                "position": np.round(T[:3, 3], 5).tolist(),
+                "approach": np.round(T[:3, 2], 4).tolist(),
+                "closing": np.round(T[:3, 0], 4).tolist(),
+                "top_down": round(float(-T[2, 2]), 4),
+            }
+        )
+    return out
+
+
 def append_record(path: str | Path, record: PickRecord) -> None:
     """Append one JSON line to ``path`` (created with its folder if needed), flushed."""
     path = Path(path)

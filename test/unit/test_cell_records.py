@@ -46,10 +46,14 @@ def test_offered_grasps_keep_each_grasp_s_pose_and_score_in_order():
     assert out[0]["closing"] == [1.0, 0.0, 0.0] and out[1]["width"] == 0.07
     np.testing.assert_allclose(out[1]["position"], [0.45, -0.25, 0.06])
     json.dumps(out)  # plain JSON
+    # a NaN pose is kept (the controller skips it as unplannable) and written as null
     bad = T1.copy()
     bad[0, 3] = np.nan
-    with pytest.raises(InvalidInputError, match="finite"):
-        offered_grasps([(bad, 0.04, 3, "sq")])
+    record = _record(1, extra={"offered_grasps": offered_grasps([(bad, 0.04, 3, "sq")])})
+    logged = json.loads(record.to_json_line())["extra"]["offered_grasps"][0]
+    assert logged["position"][0] is None and logged["position"][1] == -0.3
+    with pytest.raises(InvalidInputError, match="4, 4"):
+        offered_grasps([(np.eye(3), 0.04, 3, "sq")])
 
 
 def test_json_lines_round_trip(tmp_path):

@@ -127,12 +127,13 @@ def offered_grasps(candidates: Iterable[tuple[Any, float, int, str]]) -> list[di
     candidates: (T_world_tcp (4, 4), width [m], instance id, source) each, as PlanGrasp
     returned them. Each entry: instance, source, width [m], position [m] (world), approach
     and closing (the TCP's z and x axes, unit, world) and top_down (−approach·z, the ranking's
-    score)."""
+    score). A pose with NaN entries is kept as it came (the record writes them as null, and the
+    controller skips such a grasp as unplannable), so the log shows the bad answer."""
     out = []
     for T, width, instance, source in candidates:
         T = np.asarray(T, dtype=float)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise InvalidInputError(f"a grasp pose must be a finite (4, 4) matrix, got {T.shape}")
+        if T.shape != (4, 4):
+            raise InvalidInputError(f"a grasp pose must be a (4, 4) matrix, got {T.shape}")
         out.append(
             {
                 "instance": int(instance),

@@ -1055,7 +1055,8 @@ class CellController(Node):
         plan, skipped, chosen = None, [], None
         extra["offered_grasps"] = offered_grasps(cands)
         order = untried_first([c[0] for c in cands], self._failed_grasps)
-        for rank, (T, width, instance, source) in ((i, cands[i]) for i in order):
+        for rank in order:
+            T, width, instance, source = cands[rank]
             try:
                 plan = plan_pick(
                     T,
@@ -1065,7 +1066,7 @@ class CellController(Node):
                     self.pick_config,
                     place_slot=self._drop_spots.next_slot(),
                 )
-                chosen = (T, width, instance, source)
+                chosen = cands[rank]
                 extra["chosen_offer"] = rank  # its place in offered_grasps
                 break
             except (UnreachableGraspError, ValueError) as error:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rgbsq.cell.arm_clearance import bin_walls, first_arm_contact, waypoints
+from rgbsq.cell.arm_clearance import WallBox, bin_walls, first_arm_contact, waypoints
 from rgbsq.cell.config import PickConfig
 from rgbsq.errors import InvalidInputError, RgbsqError
 from rgbsq.geometry.transforms import invert_transform
@@ -350,7 +350,7 @@ _NEAR_BIN_STEPS = ("down", "descend", "lift", "lower", "retreat")
 
 
 def arm_wall_contact(
-    steps: tuple[Step, ...], cell: CellConfig, cfg: PickConfig, walls: list
+    steps: tuple[Step, ...], cell: CellConfig, cfg: PickConfig, walls: list[WallBox]
 ) -> tuple[str, str, str] | None:
     """(step, link, wall) of the first arm link that comes within ``cfg.arm_wall_margin`` of a
     bin wall on a move near the bins (:mod:`rgbsq.cell.arm_clearance`), or None."""

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rgbsq.errors import InvalidInputError
-from rgbsq.fitting.optim_fitter import fit_superquadric
+from rgbsq.fitting.optim_fitter import data_costs, fit_superquadric
 from rgbsq.fitting.refine import icp_refine, quality_per_point, refine_superquadric, region_quality
 from rgbsq.metrics import sq_errors
 from rgbsq.sq import Superquadric
@@ -134,3 +134,27 @@ def test_a_malformed_floor_plane_is_refused(bad) -> None:
     gt, cloud, _floor = _resting_box_seen_from_above()
     with pytest.raises(InvalidInputError, match="floor plane"):
         fit_superquadric(cloud, init=gt, floor=bad)
+
+
+def test_data_costs_are_what_the_fit_lowers_and_rank_a_displaced_sq_dearer() -> None:
+    gt, cloud, floor = _resting_box_seen_from_above()
+    kw = {"prior_weight": 0.002, "floor": floor}
+    fit = fit_superquadric(cloud, init=gt, **kw).superquadric
+    # the fit starts at the truth, where the prior is 0, and only accepts lower costs
+    c_fit, c_gt = data_costs(cloud, [fit, gt], **kw)
+    assert c_fit <= c_gt + 1e-12
+    # search keywords are accepted and change nothing: a fit's own keywords can be passed
+    same = data_costs(cloud, [fit, gt], init=gt, inits=[gt], n_polish=6, max_nfev=3, **kw)
+    assert np.array_equal(same, [c_fit, c_gt])
+    # the seen top face 1 cm off costs more; so does a box reaching 5 cm into the floor, and
+    # that only with the floor: from above nothing else tells how thick the box is
+    shifted = gt.replace(translation=gt.translation + np.array([0.0, 0.0, 0.01]))
+    thick = gt.replace(scales=np.array([0.05, 0.04, 0.04]), translation=np.r_[0.01, -0.02, 0.61])
+    c_shift, c_thick = data_costs(cloud, [shifted, thick], **kw)
+    assert c_shift > 2.0 * c_gt and c_thick > 2.0 * c_gt
+    c_gt_free, c_thick_free = data_costs(cloud, [gt, thick], prior_weight=0.002)
+    assert c_gt_free == pytest.approx(c_gt, rel=1e-9)  # the truth does not touch the floor
+    assert c_thick_free < 0.5 * c_thick
+    assert data_costs(cloud, []).shape == (0,)
+    with pytest.raises(InvalidInputError):
+        data_costs(np.zeros((5, 3)), [gt])

@@ -122,6 +122,28 @@ def test_by_visibility_splits_the_summed_errors_between_the_groups():
     json.dumps(out, allow_nan=False)
 
 
+def test_objective_check_splits_the_summed_mcd_by_whether_the_truth_costs_less():
+    from rgbsq.fitting.evaluate import VISIBILITY_GROUPS, objective_check
+
+    errs = np.array(
+        [[1.0, 1.0, 300.0], [1.0, 1.0, 10.0], [1.0, 1.0, 20.0], [np.nan] * 3, [1.0, 1.0, 5.0]]
+    )
+    # (fit, truth): cheaper truth, dearer truth, a tie, no fit, no costs
+    costs = np.array([[1.0, 0.5], [1.0, 2.0], [1.0, 1.0], [1.0, 0.1], [np.nan, np.nan]])
+    shares = np.array([0.2, 0.95, 0.7, 0.99, 0.5])
+    out = objective_check(errs, costs, shares)
+    assert out["n_scored"] == 3
+    assert out["truth_cheaper"] == {"n": 1, "mcd_share": round(300 / 330, 4)}
+    assert out["truth_not_cheaper"] == {"n": 2, "mcd_share": round(30 / 330, 4)}  # a tie: not
+    assert list(out["by_visibility"]) == [g[0] for g in VISIBILITY_GROUPS]
+    assert out["by_visibility"]["under_half"]["truth_cheaper"]["n"] == 1
+    assert out["by_visibility"]["over_90pct"]["truth_not_cheaper"]["n"] == 1
+    assert out["by_visibility"]["over_90pct"]["truth_cheaper"] == {"n": 0, "mcd_share": 0.0}
+    json.dumps(out, allow_nan=False)
+    empty = objective_check(np.full((1, 3), np.nan), np.full((1, 2), np.nan), np.zeros(1))
+    assert empty["truth_cheaper"] == {"n": 0, "mcd_share": None}
+
+
 def test_eval_fit_refuses_an_outlier_ratio_out_of_range_before_any_work(monkeypatch):
     import pytest
 

@@ -67,6 +67,27 @@ def test_full_pipeline_recovers_centre_in_world_frame(tiny_models):
         assert {"preprocess", "network", "icp", "refine"} <= set(o.timings_ms)
 
 
+def test_scored_sqs_get_their_data_cost_beside_the_fits(tiny_models):
+    _, clouds, _, _ = _scene()
+    cfg = FitterConfig(method="full", checkpoint_dir=str(tiny_models))
+    inst = [(k, pts, None) for k, pts in clouds.items()]
+    fits = SceneFitter(cfg).fit_instances(inst)
+    assert all(f.data_costs is None for f in fits)  # nothing asked
+    # each fit scored against itself, by a fresh fitter (the same fits, none reused): both
+    # costs agree, so the scored SQ reached the fit's frame; a copy 2 cm off costs more
+    first, other = fits[0], fits[1]
+    again = SceneFitter(cfg).fit_instances(inst, score={other.instance_id: other.superquadric})
+    assert again[0].data_costs is None and "score" not in again[0].timings_ms  # not asked
+    c_other = again[1].data_costs
+    assert c_other is not None and c_other[1] == pytest.approx(c_other[0], rel=1e-6)
+    assert "score" in again[1].timings_ms
+    moved = first.superquadric.replace(
+        translation=first.superquadric.translation + np.array([0.02, 0.0, 0.0])
+    )
+    c_first = SceneFitter(cfg).fit_instances(inst, score={first.instance_id: moved})[0].data_costs
+    assert c_first is not None and c_first[1] > 1.5 * c_first[0]
+
+
 def test_methods_and_missing_checkpoint(tiny_models, tmp_path):
     with pytest.raises(ConfigError):
         FitterConfig(method="bogus")

@@ -88,11 +88,14 @@ def evaluate_method(
     second_look_deg: float = 0.0,
     floor_weight: float | None = None,
     outlier_std_ratio: float | None = None,
-) -> tuple[np.ndarray, float]:
+) -> tuple[np.ndarray, float, np.ndarray]:
     """Per-pair errors (n, 3) = (mRE deg, mTE mm, mCD mm^2), NaN rows for failed fits, in the
-    order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); and the
-    mean fit time per instance [ms]. ``threads``: torch threads and refinement threads
-    (``FitterConfig.refine_workers``); the eval fit jobs, two processes side by side, use 1.
+    order of ``data`` (or of :func:`subset_index` pairs when ``max_pairs`` is given); the
+    mean fit time per instance [ms]; and per pair (n, 2) the data costs of the fit and of the
+    true SQ under the full method's refinement objective (``InstanceFit.data_costs``; NaN
+    where there is none), for :func:`objective_check`. ``threads``: torch threads and
+    refinement threads (``FitterConfig.refine_workers``); the eval fit jobs, two processes
+    side by side, use 1.
     ``second_look_deg``: :attr:`FitterConfig.second_look_deg` of the network methods.
     Every view's fits are given the view's floor plane (``data.floor``, when known);
     ``floor_weight``: :attr:`FitterConfig.floor_weight` (None: its default; 0: no floor);
@@ -114,6 +117,7 @@ def evaluate_method(
     rng = np.random.default_rng(seed)
     noise = rng.normal(size=data.points.shape) * noise_mm * 1e-3
     errs: list[tuple[float, float, float]] = []
+    costs: list[tuple[float, float]] = []
     t_fit = 0.0
     groups = _groups(data)
     views = groups
@@ -127,25 +131,33 @@ def evaluate_method(
         # the view's pairs left out of a subset still occlude the fitted ones
         ctx = [data.points[i].astype(float) + noise[i] for i in np.setdiff1d(view, g)]
         floor = data.floor[view[0]].astype(float)
-        t0 = time.perf_counter()
-        fits = fitter.fit_instances(
-            inst, context=ctx, floor=floor if np.all(np.isfinite(floor)) else None
-        )
-        t_fit += time.perf_counter() - t0
-        for f in fits:
-            i = f.instance_id
-            if f.superquadric is None:
-                errs.append((np.nan, np.nan, np.nan))
-                continue
-            gt = Superquadric(
+        truths = {
+            int(i): Superquadric(
                 scales=data.scales[i].astype(float),
                 shapes=data.shapes[i].astype(float),
                 rotation=data.rotation[i].astype(float),
                 translation=data.translation[i].astype(float),
             )
-            e = sq_errors(f.superquadric, gt)
+            for i in g
+        }
+        t0 = time.perf_counter()
+        fits = fitter.fit_instances(
+            inst, context=ctx, floor=floor if np.all(np.isfinite(floor)) else None, score=truths
+        )
+        t_fit += time.perf_counter() - t0
+        for f in fits:
+            t_fit -= 1e-3 * f.timings_ms.get("score", 0.0)  # the fit's time, not the scoring
+            costs.append((np.nan, np.nan) if f.data_costs is None else f.data_costs)
+            if f.superquadric is None:
+                errs.append((np.nan, np.nan, np.nan))
+                continue
+            e = sq_errors(f.superquadric, truths[f.instance_id])
             errs.append((e.mre_deg, e.mte_mm, e.mcd_mm2))
-    return np.asarray(errs, dtype=float).reshape(-1, 3), 1e3 * t_fit / max(len(errs), 1)
+    return (
+        np.asarray(errs, dtype=float).reshape(-1, 3),
+        1e3 * t_fit / max(len(errs), 1),
+        np.asarray(costs, dtype=float).reshape(-1, 2),
+    )
 
 
 def subset_index(n: int, k: int) -> np.ndarray:
@@ -222,6 +234,41 @@ def by_visibility(errs: np.ndarray, shares: np.ndarray) -> dict:
     return out
 
 
+def objective_check(errs: np.ndarray, costs: np.ndarray, shares: np.ndarray) -> dict:
+    """Search or objective? Per pair, errors (N, 3) of :func:`evaluate_method`, data costs
+    (N, 2) = (fit, true SQ) under the refinement's objective, visible shares (N,).
+
+    ``truth_cheaper``: the pairs whose true SQ costs less than the fit (the search stopped in
+    a worse minimum: more starts or iterations could find it), with ``n`` and their part of
+    the summed mCD; ``truth_not_cheaper``: the others (the objective itself prefers the fit or
+    cannot tell them apart: only another objective or a better prior helps). The same split
+    per ``VISIBILITY_GROUPS`` group; pairs with no fit or no costs are left out (``n_scored``).
+    """
+    ok = np.all(np.isfinite(errs), axis=1) & np.all(np.isfinite(costs), axis=1)
+    cheaper = ok & (costs[:, 1] < costs[:, 0])
+    total = float(errs[ok, 2].sum())
+
+    def part(sel: np.ndarray) -> dict:
+        return {
+            "n": int(np.count_nonzero(sel)),
+            "mcd_share": round(float(errs[sel, 2].sum()) / total, 4) if total > 0 else None,
+        }
+
+    out: dict = {
+        "n_scored": int(np.count_nonzero(ok)),
+        "truth_cheaper": part(cheaper),
+        "truth_not_cheaper": part(ok & ~cheaper),
+        "by_visibility": {},
+    }
+    for name, lo, hi in VISIBILITY_GROUPS:
+        sel = (shares >= lo) & (shares < hi)
+        out["by_visibility"][name] = {
+            "truth_cheaper": part(cheaper & sel),
+            "truth_not_cheaper": part(ok & ~cheaper & sel),
+        }
+    return out
+
+
 def visibility_counts(shares: np.ndarray) -> dict:
     """Pairs per ``VISIBILITY_GROUPS`` group, and the mean share."""
     out: dict = {
@@ -262,7 +309,7 @@ def _job(job: _FitJob) -> tuple[tuple[str, str], dict]:
     data = load_eval_set(job.n_unseen, job.n_seen, placement=job.placement)[split]
     cap = max_optim if method == "optim_only" else None
     try:
-        errs, ms = evaluate_method(
+        errs, ms, costs = evaluate_method(
             method,
             data,
             job.checkpoint_dir,
@@ -284,6 +331,7 @@ def _job(job: _FitJob) -> tuple[tuple[str, str], dict]:
             "isolated": summarise(errs[~clutter]),
             "clutter": summarise(errs[clutter]),
             "by_visibility": by_visibility(errs, job.shares[index]),
+            "objective_check": objective_check(errs, costs, job.shares[index]),
         },
         # every method on the pairs optim_only was run on
         "subset": summarise(sub),
@@ -331,9 +379,9 @@ def _png(result: dict, path: Path) -> None:
 
     names = [m for m, v in result["methods"].items() if "unseen" in v]
     metrics = [("mre_deg", "mRE [deg]"), ("mte_mm", "mTE [mm]"), ("mcd_mm2", "mCD [mm²]")]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4))
     x = np.arange(len(names))
-    for ax, (key, label) in zip(axes, metrics, strict=True):
+    for ax, (key, label) in zip(axes[:3], metrics, strict=True):
         for j, split in enumerate(("seen", "unseen")):
             vals = [result["methods"][m][split][key] for m in names]
             vals = [np.nan if v is None else v for v in vals]  # nothing fitted: no bar
@@ -344,6 +392,23 @@ def _png(result: dict, path: Path) -> None:
             ax.set_yscale("log")
         ax.grid(True, axis="y", alpha=0.3)
     axes[0].legend()
+    # the unseen mean mCD in two parts: pairs whose truth the refinement's objective rates
+    # cheaper than the fit (a better search could find it) and the others
+    ax = axes[3]
+    bottom = np.zeros(len(names))
+    parts = (("truth_cheaper", "truth cheaper (search)"), ("truth_not_cheaper", "not (objective)"))
+    for part, label in parts:
+        vals = []
+        for m in names:
+            u = result["methods"][m]["unseen"]
+            share = (u.get("objective_check") or {}).get(part, {}).get("mcd_share")
+            vals.append(np.nan if share is None or u["mcd_mm2"] is None else share * u["mcd_mm2"])
+        ax.bar(x, vals, 0.6, bottom=np.nan_to_num(bottom), label=label)
+        bottom = bottom + np.nan_to_num(vals)
+    ax.set_xticks(x, names, rotation=30, ha="right")
+    ax.set_title("unseen mCD [mm²], objective check")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend()
     fig.suptitle("SQ fitting on seen / unseen objects (rgbsq eval fit)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

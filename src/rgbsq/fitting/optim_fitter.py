@@ -41,6 +41,10 @@ a hidden half-depth guessed from the lateral extents; several frames × shape se
 screened on a subsample and the best is polished on all points. ``inits=`` (several given SQs,
 e.g. :func:`rgbsq.fitting.hypotheses.network_hypotheses`) are screened together by batched LM
 and the best ``n_polish`` polished (batched LM with ``polish_iterations`` > 0, else scipy).
+
+:func:`data_costs` scores any SQs under the objective a fit with the same keywords minimises
+(without the start-relative prior). ``rgbsq eval fit`` scores each fit and its true SQ this
+way, to tell a search that stopped in a worse minimum from an objective that prefers the fit.
 """
 
 from __future__ import annotations
@@ -613,6 +617,106 @@ def fit_superquadric(points: npt.ArrayLike, **kwargs) -> FitResult:
         return _fit(points, **kwargs)
 
 
+@dataclass(frozen=True)
+class _Setup:
+    """A cloud's objective as :func:`_fit` builds it: points (N, 3) [m], normalised points q
+    (N, 3) (``(p - centre) / s``), the polish problem ``full`` on ``fit_points`` of them, the
+    normalisation, the viewpoint (normalised; None for complete clouds) and the seeded rng
+    that drew the subsample (the screening draws from it next)."""
+
+    p: np.ndarray
+    q: np.ndarray
+    full: _Problem
+    centre: np.ndarray
+    s: float
+    view: np.ndarray | None
+    rng: np.random.Generator
+
+
+def _setup(
+    points: npt.ArrayLike,
+    *,
+    partial: bool = True,
+    viewpoint: npt.ArrayLike | None = None,
+    prior_weight: float = PRIOR_WEIGHT,
+    fit_points: int = 1000,
+    coverage_weight: float = COVERAGE_WEIGHT,
+    seed: int = 0,
+    occluders: npt.ArrayLike | None = None,
+    occlusion_margin: float = 0.003,
+    grid: tuple[int, int] = (17, 28),
+    floor: npt.ArrayLike | None = None,
+    floor_weight: float = FLOOR_WEIGHT,
+    floor_slack: float = FLOOR_SLACK_M,
+) -> _Setup:
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 10 or not np.all(np.isfinite(p)):
+        raise InvalidInputError(f"expected >= 10 finite points (N, 3), got {p.shape}")
+    centre = p.mean(axis=0)
+    s = float(np.ptp(p, axis=0).max())
+    s = max(s, 1e-3)
+    q = (p - centre) / s
+    view = None
+    if partial:
+        vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
+        view = (vp - centre) / s
+    rng = np.random.default_rng(seed)
+    q_fit = q if len(q) <= fit_points else q[rng.choice(len(q), size=fit_points, replace=False)]
+    full = _Problem(q_fit, view, partial, prior_weight, coverage_weight)
+    full.grid = _Grid(*grid)
+    full.scale_bounds = (SCALE_BOUNDS_M[0] / s, SCALE_BOUNDS_M[1] / s)
+    if partial and occluders is not None:
+        o = np.asarray(occluders, dtype=float).reshape(-1, 3)
+        o = o[np.all(np.isfinite(o), axis=1)]
+        if len(o) >= 3:
+            full.occ = _Occluders((o - centre) / s, view, np.zeros(3), occlusion_margin / s)
+    if floor is not None and floor_weight > 0:
+        normal, offset = floor_plane(floor)
+        full.floor = (normal, (float(normal @ centre) + offset) / s, floor_slack / s)
+        full.floor_w = floor_weight
+    return _Setup(p, q, full, centre, s, view, rng)
+
+
+#: keywords of :func:`fit_superquadric` that steer only the search, not the objective
+_SEARCH_KEYWORDS = frozenset(
+    {
+        "init",
+        "inits",
+        "max_nfev",
+        "screen_points",
+        "n_polish",
+        "screen_iterations",
+        "polish_iterations",
+        "polish_rtol",
+        "screen_grid",
+    }
+)
+
+
+def data_costs(points: npt.ArrayLike, sqs: Sequence[Superquadric], **kwargs) -> np.ndarray:
+    """The data cost (K,) of each SQ in ``sqs`` (the cloud's frame) under the objective that
+    ``fit_superquadric(points, **kwargs)`` minimises: its surface, coverage and floor terms
+    (soft_l1, in the solver's normalised units, as ``least_squares`` reports a cost), on the
+    same subsample of ``points`` (N, 3) [m]. The weak prior is left out: it pulls each start
+    towards itself, so it is no part of how well an SQ explains the cloud. Search keywords
+    (``inits``, ``n_polish``, ...) are accepted and ignored, so a fit's own keywords can be
+    passed. Lower explains the cloud better: a true SQ cheaper than the fit means the search
+    missed a better minimum; a true SQ no cheaper means the objective cannot tell them apart.
+    """
+    kw = {k: v for k, v in kwargs.items() if k not in _SEARCH_KEYWORDS}
+    st = _setup(points, **kw)
+    sqs = list(sqs)
+    if not sqs:
+        return np.zeros(0)
+    c, s = st.centre, st.s
+    x = np.stack(
+        [np.r_[np.log(h.scales / s), h.shapes, np.zeros(3), (h.translation - c) / s] for h in sqs]
+    )
+    R0 = np.stack([h.rotation for h in sqs])
+    with_prior = st.full.residuals_batch(x, R0, x)  # the prior residuals are 0 at x_prior = x
+    return st.full.robust_cost(with_prior)
+
+
 def _fit(
     points: npt.ArrayLike,
     *,
@@ -638,33 +742,23 @@ def _fit(
     floor_weight: float = FLOOR_WEIGHT,
     floor_slack: float = FLOOR_SLACK_M,
 ) -> FitResult:
-    p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 10 or not np.all(np.isfinite(p)):
-        raise InvalidInputError(f"expected >= 10 finite points (N, 3), got {p.shape}")
-    centre = p.mean(axis=0)
-    s = float(np.ptp(p, axis=0).max())
-    s = max(s, 1e-3)
-    q = (p - centre) / s
-    view = None
-    if partial:
-        vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
-        view = (vp - centre) / s
-    rng = np.random.default_rng(seed)
-    q_fit = q if len(q) <= fit_points else q[rng.choice(len(q), size=fit_points, replace=False)]
-    full = _Problem(q_fit, view, partial, prior_weight, coverage_weight)
-    full.grid = _Grid(*grid)
-    full.scale_bounds = (SCALE_BOUNDS_M[0] / s, SCALE_BOUNDS_M[1] / s)
-    occ = None
-    if partial and occluders is not None:
-        o = np.asarray(occluders, dtype=float).reshape(-1, 3)
-        o = o[np.all(np.isfinite(o), axis=1)]
-        if len(o) >= 3:
-            occ = _Occluders((o - centre) / s, view, np.zeros(3), occlusion_margin / s)
-    full.occ = occ
-    if floor is not None and floor_weight > 0:
-        normal, offset = floor_plane(floor)
-        full.floor = (normal, (float(normal @ centre) + offset) / s, floor_slack / s)
-        full.floor_w = floor_weight
+    st = _setup(
+        points,
+        partial=partial,
+        viewpoint=viewpoint,
+        prior_weight=prior_weight,
+        fit_points=fit_points,
+        coverage_weight=coverage_weight,
+        seed=seed,
+        occluders=occluders,
+        occlusion_margin=occlusion_margin,
+        grid=grid,
+        floor=floor,
+        floor_weight=floor_weight,
+        floor_slack=floor_slack,
+    )
+    p, q, full, centre, s, view, rng = st.p, st.q, st.full, st.centre, st.s, st.view, st.rng
+    occ = full.occ
     nfev = 0
     if inits is not None:  # several hypotheses: batched LM screening, polish the best
         return _fit_hypotheses(

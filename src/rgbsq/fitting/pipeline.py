@@ -47,7 +47,7 @@ frame is the camera frame, camera at the origin). Results are in the input frame
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -177,6 +177,9 @@ class InstanceFit:
     timings_ms: per stage (the batched network time is divided by the batch size);
     reused: the SQ is an earlier request's fit of the same, unchanged view
     (:mod:`rgbsq.fitting.reuse`); its quality is recomputed on this cloud.
+    data_costs: only for an instance given an SQ to score (``fit_instances(score=...)``):
+    (the fit's, the scored SQ's) data cost under the full method's refinement objective on
+    this cloud (:func:`rgbsq.fitting.optim_fitter.data_costs`); None otherwise.
     """
 
     instance_id: int
@@ -186,6 +189,7 @@ class InstanceFit:
     error: str | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
     reused: bool = False
+    data_costs: tuple[float, float] | None = None
 
 
 def view_frame(points: np.ndarray, viewpoint: np.ndarray) -> np.ndarray:
@@ -357,7 +361,6 @@ class SceneFitter:
 
         sq = fit_superquadric(
             cloud,
-            partial=True,
             init=sq,
             inits=(
                 network_hypotheses(
@@ -377,25 +380,49 @@ class SceneFitter:
                 if cfg.hypotheses
                 else None
             ),
-            viewpoint=np.zeros(3),
-            prior_weight=cfg.refine_prior_weight,
             max_nfev=cfg.refine_nfev,
-            fit_points=cfg.refine_points,
             screen_points=cfg.screen_points,
             screen_iterations=cfg.screen_iterations,
             n_polish=cfg.n_polish,
             polish_iterations=cfg.polish_iterations,
             polish_rtol=cfg.polish_rtol,
-            grid=cfg.refine_grid,
             screen_grid=cfg.screen_grid,
-            occluders=occluders,
-            floor=floor,
-            floor_weight=cfg.floor_weight,
-            seed=cfg.seed,
+            **self._objective_kwargs(occluders, floor),
         ).superquadric
         timings["icp"] = 1e3 * (t1 - t0)
         timings["refine"] = 1e3 * (time.perf_counter() - t1)
         return sq
+
+    def _data_costs(
+        self,
+        cloud: np.ndarray,
+        fit: Superquadric,
+        other: Superquadric,
+        occluders: np.ndarray | None,
+        floor: np.ndarray | None,
+    ) -> tuple[float, float]:
+        """(fit's, other's) data cost on ``cloud`` (view frame)."""
+        from rgbsq.fitting.optim_fitter import data_costs
+
+        c = data_costs(cloud, [fit, other], **self._objective_kwargs(occluders, floor))
+        return float(c[0]), float(c[1])
+
+    def _objective_kwargs(self, occluders: np.ndarray | None, floor: np.ndarray | None) -> dict:
+        """The keywords of the refinement that define its objective (not its search), for
+        :func:`optim_fitter.fit_superquadric` and :func:`optim_fitter.data_costs` alike; the
+        cloud is in the instance's view frame (camera at the origin)."""
+        cfg = self.config
+        return {
+            "partial": True,
+            "viewpoint": np.zeros(3),
+            "prior_weight": cfg.refine_prior_weight,
+            "fit_points": cfg.refine_points,
+            "grid": cfg.refine_grid,
+            "occluders": occluders,
+            "floor": floor,
+            "floor_weight": cfg.floor_weight,
+            "seed": cfg.seed,
+        }
 
     def _for_each(self, work, n: int) -> None:
         """Run ``work(k)`` for k < n, on ``refine_workers`` threads when there are several.
@@ -447,6 +474,7 @@ class SceneFitter:
         instances: Sequence[tuple[int, npt.ArrayLike, npt.ArrayLike | None]],
         context: Sequence[npt.ArrayLike] = (),
         floor: npt.ArrayLike | None = None,
+        score: Mapping[int, Superquadric] | None = None,
     ) -> list[InstanceFit]:
         """Fit every ``(instance_id, points (N, 3) [m], viewpoint (3,) or None)``; input order.
 
@@ -455,6 +483,10 @@ class SceneFitter:
         floor: the plane the objects rest on, ``[nx, ny, nz, d]`` (4,) in the input frame (a
         point p lies n·p + d above it, n pointing into the bin; any scale): no SQ is fitted
         through it (the refinement's floor term, ``config.floor_weight``). None: no floor.
+        score: {instance_id: SQ (input frame)}, e.g. the true SQs of an evaluation: each such
+        instance's fit (not a reused one) gets ``data_costs``, its own and that SQ's, under the
+        full method's refinement objective (whatever ``config.method``), so an evaluation can
+        tell a search that missed a better minimum from an objective that prefers the fit.
         Raises :class:`InvalidInputError` for a malformed plane, before any fitting.
         """
         from rgbsq.fitting.optim_fitter import floor_plane
@@ -557,8 +589,20 @@ class SceneFitter:
                         )
                 d = np.abs(sq.radial_distance(cloud))
                 quality = float(np.mean(np.exp(-d / QUALITY_SCALE_M)))
+                costs = None
+                if score is not None and iid in score:
+                    t0 = time.perf_counter()
+                    d = dense.get(pos)
+                    costs = self._data_costs(
+                        cloud if d is None else d,
+                        sq,
+                        score[iid].transformed(np.linalg.inv(T_fv)),
+                        occ,
+                        floor_v,
+                    )
+                    timings["score"] = 1e3 * (time.perf_counter() - t0)
                 results[pos] = InstanceFit(
-                    iid, sq.transformed(T_fv), quality, n_raw, None, timings
+                    iid, sq.transformed(T_fv), quality, n_raw, None, timings, data_costs=costs
                 )
             except Exception as exc:  # reported per instance, the scene goes on
                 results[pos] = InstanceFit(iid, None, 0.0, n_raw, f"fit_failed: {exc}", timings)

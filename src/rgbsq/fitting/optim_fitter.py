@@ -599,10 +599,10 @@ def floor_plane(plane: npt.ArrayLike) -> tuple[np.ndarray, float]:
 def fit_superquadric(points: npt.ArrayLike, **kwargs) -> FitResult:
     """Fit one SQ to a cloud (N, 3) [m]; the result is in the cloud's frame.
 
-    Keywords (see :func:`_fit`): partial=True, init=None, viewpoint=None, prior_weight,
-    max_nfev, screen_points, fit_points, n_polish (screened starts polished on all points),
-    coverage_weight, seed, floor (a plane ``[n, d]`` (4,) in the cloud's frame, see
-    :func:`floor_plane`), floor_weight, floor_slack [m].
+    Keywords (the search's: :func:`_fit`; the objective's: :func:`_setup`): partial=True,
+    init=None, viewpoint=None, prior_weight, max_nfev, screen_points, fit_points, n_polish
+    (screened starts polished on all points), coverage_weight, seed, floor (a plane ``[n, d]``
+    (4,) in the cloud's frame, see :func:`floor_plane`), floor_weight, floor_slack [m].
 
     partial: the cloud is a single-view observation; ``viewpoint`` (3,) is the camera centre in
     the cloud's frame — None means the origin, i.e. the cloud is in the camera frame.
@@ -677,20 +677,12 @@ def _setup(
     return _Setup(p, q, full, centre, s, view, rng)
 
 
-#: keywords of :func:`fit_superquadric` that steer only the search, not the objective
-_SEARCH_KEYWORDS = frozenset(
-    {
-        "init",
-        "inits",
-        "max_nfev",
-        "screen_points",
-        "n_polish",
-        "screen_iterations",
-        "polish_iterations",
-        "polish_rtol",
-        "screen_grid",
-    }
-)
+def _search_keywords() -> frozenset[str]:
+    """Keywords of :func:`fit_superquadric` that steer only the search: :func:`_fit`'s own."""
+    import inspect
+
+    params = inspect.signature(_fit).parameters.values()
+    return frozenset(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY)
 
 
 def data_costs(points: npt.ArrayLike, sqs: Sequence[Superquadric], **kwargs) -> np.ndarray:
@@ -703,7 +695,7 @@ def data_costs(points: npt.ArrayLike, sqs: Sequence[Superquadric], **kwargs) -> 
     passed. Lower explains the cloud better: a true SQ cheaper than the fit means the search
     missed a better minimum; a true SQ no cheaper means the objective cannot tell them apart.
     """
-    kw = {k: v for k, v in kwargs.items() if k not in _SEARCH_KEYWORDS}
+    kw = {k: v for k, v in kwargs.items() if k not in _search_keywords()}
     st = _setup(points, **kw)
     sqs = list(sqs)
     if not sqs:
@@ -720,43 +712,22 @@ def data_costs(points: npt.ArrayLike, sqs: Sequence[Superquadric], **kwargs) -> 
 def _fit(
     points: npt.ArrayLike,
     *,
-    partial: bool = True,
     init: Superquadric | None = None,
-    viewpoint: npt.ArrayLike | None = None,
-    prior_weight: float = PRIOR_WEIGHT,
     max_nfev: int = 40,
     screen_points: int = 300,
-    fit_points: int = 1000,
     n_polish: int = 3,
-    coverage_weight: float = COVERAGE_WEIGHT,
-    seed: int = 0,
-    occluders: npt.ArrayLike | None = None,
-    occlusion_margin: float = 0.003,
     inits: Sequence[Superquadric] | None = None,
     screen_iterations: int = 4,
     polish_iterations: int = 0,
     polish_rtol: float = 0.0,
-    grid: tuple[int, int] = (17, 28),
     screen_grid: tuple[int, int] = (11, 16),
-    floor: npt.ArrayLike | None = None,
-    floor_weight: float = FLOOR_WEIGHT,
-    floor_slack: float = FLOOR_SLACK_M,
+    **objective,
 ) -> FitResult:
-    st = _setup(
-        points,
-        partial=partial,
-        viewpoint=viewpoint,
-        prior_weight=prior_weight,
-        fit_points=fit_points,
-        coverage_weight=coverage_weight,
-        seed=seed,
-        occluders=occluders,
-        occlusion_margin=occlusion_margin,
-        grid=grid,
-        floor=floor,
-        floor_weight=floor_weight,
-        floor_slack=floor_slack,
-    )
+    """The search keywords are this function's own; ``objective`` (partial, viewpoint,
+    prior_weight, fit_points, coverage_weight, seed, occluders, occlusion_margin, grid, floor,
+    floor_weight, floor_slack) defines what it minimises (:func:`_setup`)."""
+    st = _setup(points, **objective)
+    partial = st.full.partial
     p, q, full, centre, s, view, rng = st.p, st.q, st.full, st.centre, st.s, st.view, st.rng
     occ = full.occ
     nfev = 0
@@ -787,7 +758,7 @@ def _fit(
         xs.append((np.r_[np.log(sc), sh, np.zeros(3), t], R))
     if len(xs) > 1:
         sub = q[rng.choice(len(q), size=min(screen_points, len(q)), replace=False)]
-        screen = _Problem(sub, view, partial, prior_weight, coverage_weight)
+        screen = _Problem(sub, view, partial, full.prior_w, full.coverage_w)
         screen.scale_bounds = full.scale_bounds
         screen.occ, screen.floor, screen.floor_w = occ, full.floor, full.floor_w
         scored = []
